@@ -1,0 +1,5 @@
+import sys
+
+from roacert.cli import main
+
+sys.exit(main())

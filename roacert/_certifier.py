@@ -1,0 +1,484 @@
+"""The certifier: composes sampler, block maxima, tail estimator and search.
+
+It owns no mathematics: geometry is in :mod:`roacert._region`, exploration in
+:mod:`roacert.sampling`, statistics in :mod:`roacert.tail`, the level search in
+:mod:`roacert.search`.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from numbers import Integral, Real
+
+import numpy as np
+import pandas as pd
+import torch
+from sklearn.base import BaseEstimator, clone
+from sklearn.utils import check_random_state
+from sklearn.utils._param_validation import HasMethods, Interval, StrOptions
+from sklearn.utils.validation import check_is_fitted
+
+from roacert._region import REGION_KINDS, Region, preconditioner, resolve_dtype
+from roacert.exceptions import NotAnEquilibriumError, NotPositiveDefiniteError, SystemShapeError
+from roacert.sampling import LangevinSampler
+from roacert.sampling._evidence import coverage_evidence
+from roacert.search import BisectionSearch
+from roacert.tail import BlockMaxima, GEVTailEstimator
+
+__all__ = ["ROACertifier", "LevelResult", "STATUSES"]
+
+STATUSES = ("certified", "rejected", "inconclusive")
+
+
+@dataclass
+class LevelResult:
+    """Outcome of the certification of one level.
+
+    Attributes
+    ----------
+    rho : float
+        The level.
+    status : {"certified", "rejected", "inconclusive"}
+        ``"rejected"`` means a counterexample was found (exact evidence);
+        ``"inconclusive"`` means no counterexample was seen but the statistical
+        bound does not certify (``reason`` says why); ``"certified"`` means the
+        upper confidence bound of the monitored supremum is negative and the tail
+        model passed its goodness-of-fit test.
+    reason : str
+        Why the status was reached, in words.
+    upper_bound : float
+        Upper confidence bound of the monitored quantity (``inf`` when the tail
+        cannot exclude an unbounded endpoint; ``nan`` after a counterexample).
+    max_observed : float
+        Largest monitored value any chain evaluated.
+    counterexample : ndarray of shape (dim,) or None
+        A state with ``0 < V(x) <= rho`` and ``Vdot(x) >= 0`` (rechecked in float64).
+    confidence : float
+    region : str
+        ``"sublevel"`` (monitored ``Vdot / V`` on ``{0 < V <= rho}``) or
+        ``"boundary"`` (monitored ``Vdot`` on ``{V = rho}``).
+    tail : dict
+        Fitted tail statistics (shape, loc, scale, endpoint, bounds, goodness of fit).
+    evidence : dict
+        Sampler-coverage evidence (chains, distinct maxima, unseen-mass estimate).
+    seed : int
+        Seed of this level's sampler and tail estimator.
+    stage : str
+        Where in the search the level was tried.
+    time_s : float
+        Wall time of this level.
+    """
+
+    rho: float
+    status: str
+    reason: str
+    upper_bound: float
+    max_observed: float
+    counterexample: np.ndarray | None
+    confidence: float
+    region: str
+    tail: dict = field(default_factory=dict)
+    evidence: dict = field(default_factory=dict)
+    seed: int = 0
+    stage: str = "single"
+    time_s: float = 0.0
+
+    @property
+    def certified(self):
+        """True when the status is ``"certified"``."""
+        return self.status == "certified"
+
+    def to_record(self):
+        """Flat dict for one row of :attr:`ROACertifier.history_`."""
+        row = {
+            "rho": self.rho, "stage": self.stage, "status": self.status,
+            "reason": self.reason, "upper_bound": self.upper_bound,
+            "max_observed": self.max_observed, "confidence": self.confidence,
+            "has_counterexample": self.counterexample is not None,
+        }
+        for key in ("shape", "loc", "scale", "endpoint", "bound_profile",
+                    "bound_order_statistic", "gof_pvalue", "n_blocks"):
+            row[key] = self.tail.get(key, np.nan)
+        for key in ("n_chains", "n_distinct_maxima", "top_hits", "unseen_mass",
+                    "xi_theory", "warning"):
+            row[key] = self.evidence.get(key, np.nan)
+        row["seed"] = self.seed
+        row["time_s"] = self.time_s
+        return row
+
+
+class ROACertifier(BaseEstimator):
+    """Statistical certification of a region of attraction (SCORE, with sound defaults).
+
+    ``ROACertifier(...).fit(system, V)`` finds the largest level ``rho`` such that
+    the sublevel set ``{V <= rho}`` is certified to lie in the region of
+    attraction of the origin, at the stated statistical confidence.
+
+    Parameters
+    ----------
+    sampler : estimator or None, default=None
+        Exploration step with a ``sample(region)`` method; ``None`` uses
+        :class:`~roacert.LangevinSampler` with its defaults. Cloned into
+        ``sampler_``.
+    block_maxima : estimator or None, default=None
+        Step with ``transform(values)``; ``None`` uses
+        :class:`~roacert.BlockMaxima`. Cloned into ``block_maxima_``.
+    tail_estimator : estimator or None, default=None
+        Step with ``fit(maxima, dimension=...)`` and ``upper_bound_``; ``None``
+        uses :class:`~roacert.GEVTailEstimator`. Cloned into ``tail_estimator_``.
+    search : estimator or None, default=None
+        Step with ``run(certify)``; ``None`` uses :class:`~roacert.BisectionSearch`.
+        Cloned into ``search_``.
+    confidence : float or None, default=None
+        Confidence of each level's upper bound. ``None`` keeps the tail
+        estimator's own ``confidence`` (0.99 by default); a value here overrides it.
+    region : {"sublevel", "boundary"}, default="sublevel"
+        ``"sublevel"`` certifies ``Vdot < 0`` on all of ``{0 < V <= rho}`` by
+        bounding the decay ratio ``Vdot / V`` there (sound, and monotone in
+        ``rho`` so bisection is sound). ``"boundary"`` is the paper's formulation
+        (``Vdot`` on ``{V = rho}``), kept for reproduction: it is neither a proof
+        of decrease inside the set nor monotone in ``rho``.
+    confirm : bool, default=True
+        Re-certify the level found by the search with fresh, independent chains
+        and report that test. The level was chosen by looking at the data of the
+        search; the confirmation's error probability is that of one test.
+    random_state : int, RandomState instance or None, default=None
+        Seeds every level (the sampler's torch generator and the tail
+        estimator's bootstrap) through child seeds.
+    verbose : int, default=0
+        Print one line per level when positive.
+
+    Attributes
+    ----------
+    certified_rho_ : float
+        Largest certified level (0.0 when none was certified).
+    certificate_ : LevelResult or None
+        The result that certifies ``certified_rho_`` (the confirmation run when
+        ``confirm=True``).
+    history_ : pandas.DataFrame
+        One row per level tried, in order.
+    results_ : list of LevelResult
+    sampler_, block_maxima_, tail_estimator_, search_ : estimators
+        The fitted (cloned) steps.
+    n_features_in_ : int
+        State dimension.
+    fit_time_ : float
+        Wall time of :meth:`fit` in seconds.
+
+    Notes
+    -----
+    What is exact: a counterexample (a state with ``V <= rho`` and ``Vdot >= 0``,
+    rechecked in float64) proves that the level is *not* a valid Lyapunov
+    sublevel set. What is statistical: a certificate says that an upper
+    confidence bound of the supremum of the monitored quantity, computed from
+    independent chain results, is negative. It holds with the stated confidence
+    under three assumptions: the chain results are independent (they are by
+    construction), their maxima lie in the domain of attraction of a GEV law with
+    a finite endpoint (checked by a calibrated goodness-of-fit test), and the
+    chains reach the basin of the global maximum (not checkable; see the
+    coverage evidence in each result). A thin region where ``Vdot > 0`` that no
+    chain visits is invisible to every statistic.
+
+    In the sublevel formulation the core ``{V < 1e-6 rho}`` is not sampled
+    directly: there ``Vdot / V`` tends to the value of the linearization, which
+    the chains see from outside.
+
+    References
+    ----------
+    P. Zanotta, P. Stinis, J. Drgona, "SCORE: Statistical Certification of Regions
+    of Attraction via Extreme Value Theory".
+    """
+
+    _parameter_constraints = {
+        "sampler": [HasMethods(["sample"]), None],
+        "block_maxima": [HasMethods(["transform"]), None],
+        "tail_estimator": [HasMethods(["fit"]), None],
+        "search": [HasMethods(["run"]), None],
+        "confidence": [Interval(Real, 0, 1, closed="neither"), None],
+        "region": [StrOptions(set(REGION_KINDS))],
+        "confirm": ["boolean"],
+        "random_state": ["random_state"],
+        "verbose": [Interval(Integral, 0, None, closed="left"), "boolean"],
+    }
+
+    def __init__(self, *, sampler=None, block_maxima=None, tail_estimator=None, search=None,
+                 confidence=None, region="sublevel", confirm=True, random_state=None,
+                 verbose=0):
+        self.sampler = sampler
+        self.block_maxima = block_maxima
+        self.tail_estimator = tail_estimator
+        self.search = search
+        self.confidence = confidence
+        self.region = region
+        self.confirm = confirm
+        self.random_state = random_state
+        self.verbose = verbose
+
+    # ------------------------------------------------------------------ steps
+    def _build_steps(self):
+        self._validate_params()
+        sampler = clone(self.sampler) if self.sampler is not None else LangevinSampler()
+        blocks = clone(self.block_maxima) if self.block_maxima is not None else BlockMaxima()
+        tail = (clone(self.tail_estimator) if self.tail_estimator is not None
+                else GEVTailEstimator())
+        if self.confidence is not None:
+            tail.set_params(confidence=self.confidence)
+        search = clone(self.search) if self.search is not None else BisectionSearch()
+        return sampler, blocks, tail, search
+
+    # ------------------------------------------------------------------ checks
+    @staticmethod
+    def _check_problem(system, V, dtype, device):
+        dim = getattr(system, "dim", None)
+        if not isinstance(dim, (int, np.integer)) or isinstance(dim, bool) or dim < 1:
+            raise SystemShapeError(
+                f"system must have a positive int attribute `dim`, got {dim!r}"
+            )
+        dim = int(dim)
+        zero = torch.zeros(1, dim, dtype=dtype, device=device)
+        probe = torch.full((3, dim), 0.1, dtype=dtype, device=device)
+        probe[1] *= -1.0
+        probe[2, ::2] *= -3.0
+        with torch.no_grad():
+            f0 = system(zero)
+            fp = system(probe)
+            v0 = V(zero)
+            vp = V(probe)
+        for name, out, x, trailing in (("system", fp, probe, (dim,)), ("V", vp, probe, ())):
+            if not isinstance(out, torch.Tensor):
+                raise SystemShapeError(
+                    f"{name} must return a torch tensor, got {type(out).__name__}")
+            if tuple(out.shape) != (x.shape[0],) + trailing:
+                raise SystemShapeError(
+                    f"{name} returned shape {tuple(out.shape)} for a batch of shape "
+                    f"{tuple(x.shape)}; expected {(x.shape[0],) + trailing}")
+        f0 = f0.detach().double().cpu().numpy().ravel()
+        if not np.all(np.isfinite(f0)) or np.max(np.abs(f0)) > 1e-9:
+            raise NotAnEquilibriumError(
+                f"f(0) = {np.array2string(f0, precision=3)} is not zero: the origin must be an"
+                " equilibrium. Shift the state so that the equilibrium is at the origin."
+            )
+        v0 = float(v0.reshape(-1)[0])
+        if not np.isfinite(v0) or abs(v0) > 1e-12:
+            raise NotPositiveDefiniteError(
+                f"V(0) = {v0:.3g}; a Lyapunov candidate must vanish at the origin."
+            )
+        return dim
+
+    # ------------------------------------------------------------------ one level
+    def _certify(self, system, V, rho, steps, transform, seed, stage):
+        sampler, blocks, tail_proto, _ = steps
+        t0 = time.perf_counter()
+        sampler = clone(sampler).set_params(random_state=seed)
+        region = Region(system, V, rho, kind=self.region, transform=transform,
+                        dtype=_dtype_of(sampler), device=_device_of(sampler))
+        sample = sampler.sample(region)
+        evidence = coverage_evidence(sample, region.manifold_dim)
+        confidence = tail_proto.get_params()["confidence"]
+        common = dict(rho=float(rho), max_observed=sample.max_observed,
+                      confidence=confidence, region=self.region, evidence=evidence,
+                      seed=int(seed), stage=stage)
+        if sample.counterexample is not None:
+            return LevelResult(
+                status="rejected", upper_bound=np.nan, counterexample=sample.counterexample,
+                reason="counterexample: a state with V <= rho and Vdot >= 0",
+                time_s=time.perf_counter() - t0, **common)
+        maxima = blocks.transform(sample.values)
+        tail = clone(tail_proto).set_params(random_state=seed)
+        tail.fit(maxima, dimension=region.manifold_dim)
+        stats = {
+            "shape": float(tail.shape_), "loc": float(tail.loc_), "scale": float(tail.scale_),
+            "endpoint": float(tail.endpoint_), "upper_bound": float(tail.upper_bound_),
+            "bound_profile": float(getattr(tail, "bound_profile_", np.nan)),
+            "bound_order_statistic": float(getattr(tail, "bound_order_statistic_", np.nan)),
+            "gof_pvalue": float(tail.gof_pvalue_), "n_blocks": int(len(maxima)),
+            "converged": bool(tail.converged_), "at_boundary": tail.at_boundary_,
+            "infinite_reason": tail.infinite_reason_,
+        }
+        bound = float(tail.upper_bound_)
+        if not np.isfinite(bound):
+            status, reason = "inconclusive", (tail.infinite_reason_
+                                              or "the upper bound is infinite")
+        elif not tail.converged_:
+            status, reason = "inconclusive", "the tail fit did not converge"
+        elif not tail.gof_passed_:
+            status, reason = "inconclusive", (
+                f"goodness of fit rejected the GEV model (p = {tail.gof_pvalue_:.3g})")
+        elif bound >= 0:
+            status, reason = "inconclusive", (
+                f"upper bound {bound:.4g} is not negative (no counterexample seen)")
+        else:
+            status, reason = "certified", f"upper bound {bound:.4g} < 0 at {confidence:g}"
+        return LevelResult(status=status, reason=reason, upper_bound=bound,
+                           counterexample=None, tail=stats,
+                           time_s=time.perf_counter() - t0, **common)
+
+    def _prepare(self, system, V):
+        steps = self._build_steps()
+        dim = self._check_problem(system, V, _dtype_of(steps[0]), _device_of(steps[0]))
+        transform = preconditioner(V, dim) if getattr(steps[0], "precondition", True) else None
+        return steps, dim, transform
+
+    def certify_level(self, system, V, rho, random_state=None):
+        """Certify one fixed level, without search.
+
+        Parameters
+        ----------
+        system : callable with int attribute ``dim``
+        V : callable
+        rho : float
+            Level, positive.
+        random_state : int, RandomState instance or None, default=None
+            Overrides the estimator's ``random_state`` for this call.
+
+        Returns
+        -------
+        LevelResult
+        """
+        rho = float(rho)
+        if not np.isfinite(rho) or rho <= 0:
+            raise ValueError(f"rho must be a positive finite level, got {rho!r}")
+        steps, _, transform = self._prepare(system, V)
+        rs = self.random_state if random_state is None else random_state
+        seed = check_random_state(rs).randint(np.iinfo(np.int32).max)
+        return self._certify(system, V, rho, steps, transform, seed, "single")
+
+    # ------------------------------------------------------------------ search
+    def fit(self, system, V):
+        """Find the largest certified level of ``V`` for ``system``.
+
+        Parameters
+        ----------
+        system : callable with int attribute ``dim``
+            Maps a ``(batch, dim)`` tensor to ``(batch, dim)``.
+        V : callable
+            Maps ``(batch, dim)`` to ``(batch,)``, positive definite, ``V(0) = 0``.
+
+        Returns
+        -------
+        self : ROACertifier
+        """
+        t_start = time.perf_counter()
+        steps, dim, transform = self._prepare(system, V)
+        rng = check_random_state(self.random_state)
+        self.results_ = []
+        self.sampler_, self.block_maxima_, self.tail_estimator_, self.search_ = steps
+        self.n_features_in_ = dim
+        self._V = V
+
+        def certify(rho, stage):
+            seed = rng.randint(np.iinfo(np.int32).max)
+            res = self._certify(system, V, rho, steps, transform, seed, stage)
+            self.results_.append(res)
+            if self.verbose:
+                print(f"[roacert] rho={rho:<12.6g} {stage:<10} {res.status:<13} "
+                      f"bound={res.upper_bound:<11.4g} max={res.max_observed:<11.4g} "
+                      f"({res.time_s:.1f}s) {res.reason if not res.certified else ''}")
+            return res.certified
+
+        try:
+            rho = self.search_.run(certify)
+            certificate = self._last_certified(rho)
+            if self.confirm and rho > 0:
+                rho, certificate = self._confirm(certify, rho)
+        finally:
+            self.history_ = pd.DataFrame([r.to_record() for r in self.results_])
+        self.certified_rho_ = float(rho)
+        self.certificate_ = certificate
+        self.fit_time_ = time.perf_counter() - t_start
+        return self
+
+    def _last_certified(self, rho):
+        for res in reversed(self.results_):
+            if res.certified and res.rho == rho:
+                return res
+        return None
+
+    def _confirm(self, certify, rho, max_attempts=3):
+        """Re-test the chosen level with fresh chains; step down through certified levels."""
+        levels = sorted({r.rho for r in self.results_ if r.certified and r.rho <= rho},
+                        reverse=True)
+        for level in levels[:max_attempts]:
+            if certify(level, "confirm"):
+                return level, self.results_[-1]
+        return 0.0, None
+
+    # ------------------------------------------------------------------ use
+    def predict(self, X):
+        """Whether each state lies in the certified set.
+
+        Parameters
+        ----------
+        X : array-like of shape (n_samples, dim)
+
+        Returns
+        -------
+        inside : ndarray of bool of shape (n_samples,)
+            True where ``x`` lies in the star-shaped component of
+            ``{V <= certified_rho_}`` that was certified.
+        """
+        check_is_fitted(self, "certified_rho_")
+        X = np.asarray(X, dtype=float)
+        if X.ndim != 2 or X.shape[1] != self.n_features_in_:
+            raise ValueError(
+                f"X must have shape (n_samples, {self.n_features_in_}), got {X.shape}")
+        if self.certified_rho_ <= 0:
+            return np.zeros(X.shape[0], dtype=bool)
+        dtype = _dtype_of(self.sampler_)
+        region = Region(_DimOnly(self.n_features_in_), self._V, self.certified_rho_,
+                        dtype=dtype, device=_device_of(self.sampler_))
+        y = torch.as_tensor(X, dtype=dtype, device=region.device)
+        r = torch.linalg.vector_norm(y, dim=1)
+        inside = r == 0
+        nz = ~inside
+        if torch.any(nz):
+            u = y[nz] / r[nz, None]
+            s = region.radial_crossing(u)
+            inside[nz] = r[nz] <= s
+        return inside.cpu().numpy()
+
+    def score(self, X, y=None):
+        """Monte-Carlo share of states certified.
+
+        Parameters
+        ----------
+        X : array-like of shape (n_samples, dim)
+            States, e.g. drawn uniformly from a box.
+        y : array-like of bool of shape (n_samples,), optional
+            Whether each state is in the true region of attraction.
+
+        Returns
+        -------
+        score : float
+            With ``y``: the share of true-ROA states that are certified (an
+            estimate of the certified share kappa of the true ROA). Without
+            ``y``: the share of ``X`` that is certified.
+        """
+        inside = self.predict(X)
+        if y is None:
+            return float(np.mean(inside))
+        y = np.asarray(y, dtype=bool)
+        if y.shape != inside.shape:
+            raise ValueError(f"y must have shape {inside.shape}, got {y.shape}")
+        if not np.any(y):
+            raise ValueError("y marks no state as inside the region of attraction")
+        return float(np.sum(inside & y) / np.sum(y))
+
+
+class _DimOnly:
+    """A stand-in system for geometry that needs only the dimension."""
+
+    def __init__(self, dim):
+        self.dim = dim
+
+    def __call__(self, x):  # pragma: no cover - never called by radial_crossing
+        raise RuntimeError("geometry-only system")
+
+
+def _dtype_of(sampler):
+    return resolve_dtype(getattr(sampler, "dtype", "float64"))
+
+
+def _device_of(sampler):
+    return getattr(sampler, "device", "cpu")

@@ -1,0 +1,5 @@
+"""Searches over the level ``rho``."""
+
+from roacert.search._bisection import BisectionSearch
+
+__all__ = ["BisectionSearch"]

@@ -1,0 +1,120 @@
+"""Bisection on the level ``rho`` with counterexample-driven early rejection."""
+
+from __future__ import annotations
+
+from numbers import Integral, Real
+
+from sklearn.base import BaseEstimator
+from sklearn.utils._param_validation import Interval
+
+__all__ = ["BisectionSearch"]
+
+
+class BisectionSearch(BaseEstimator):
+    """Find the largest certified level by bracketing and bisection.
+
+    The search only sees the answer of ``certify(rho)`` for each level it asks
+    about; what a certificate means is decided elsewhere. It relies on
+    monotonicity: if ``rho`` is certified, every smaller level is. That holds for
+    the default ``region="sublevel"`` formulation (the monitored supremum grows
+    with ``rho``), not for the paper's boundary formulation.
+
+    Parameters
+    ----------
+    rho_low : float or None, default=None
+        A level believed safe. It is tested too; when it is not certified it is
+        divided by ``shrink`` until a level is. ``None`` starts from
+        ``initial_level``.
+    rho_high : float or None, default=None
+        An upper end of the bracket. ``None`` finds one by multiplying the
+        certified level by ``growth`` until a level is not certified.
+    initial_level : float, default=1.0
+        First level tried when ``rho_low`` is None. Near the origin every
+        candidate whose linearization decreases is certified, so shrinking from
+        any start reaches a certified level.
+    rtol : float, default=0.01
+        Stop when ``(hi - lo) <= rtol * lo``.
+    max_iter : int, default=30
+        Largest number of bisection steps.
+    growth : float, default=2.0
+        Factor of the upward bracketing.
+    shrink : float, default=10.0
+        Factor of the downward search for a first certified level.
+    max_expansions : int, default=30
+        Largest number of upward or downward bracketing steps.
+    """
+
+    _parameter_constraints = {
+        "rho_low": [Interval(Real, 0, None, closed="neither"), None],
+        "rho_high": [Interval(Real, 0, None, closed="neither"), None],
+        "initial_level": [Interval(Real, 0, None, closed="neither")],
+        "rtol": [Interval(Real, 0, None, closed="neither")],
+        "max_iter": [Interval(Integral, 0, None, closed="left")],
+        "growth": [Interval(Real, 1, None, closed="neither")],
+        "shrink": [Interval(Real, 1, None, closed="neither")],
+        "max_expansions": [Interval(Integral, 1, None, closed="left")],
+    }
+
+    def __init__(self, *, rho_low=None, rho_high=None, initial_level=1.0, rtol=0.01,
+                 max_iter=30, growth=2.0, shrink=10.0, max_expansions=30):
+        self.rho_low = rho_low
+        self.rho_high = rho_high
+        self.initial_level = initial_level
+        self.rtol = rtol
+        self.max_iter = max_iter
+        self.growth = growth
+        self.shrink = shrink
+        self.max_expansions = max_expansions
+
+    def run(self, certify):
+        """Search with ``certify(rho, stage) -> bool`` (True when certified).
+
+        Parameters
+        ----------
+        certify : callable
+            Called with a level and a stage label (``"lower"``, ``"upper"``,
+            ``"bisection"``); returns whether the level was certified.
+
+        Returns
+        -------
+        rho : float
+            Largest certified level found (0.0 when none was).
+        """
+        self._validate_params()
+        if self.rho_low is not None and self.rho_high is not None and \
+                self.rho_low >= self.rho_high:
+            raise ValueError(
+                f"rho_low = {self.rho_low} must be smaller than rho_high = {self.rho_high}"
+            )
+        lo = self.initial_level if self.rho_low is None else self.rho_low
+        if self.rho_high is not None:
+            lo = min(lo, self.rho_high / self.growth)
+        for _ in range(self.max_expansions):
+            if certify(lo, "lower"):
+                break
+            lo /= self.shrink
+        else:
+            return 0.0
+
+        if self.rho_high is not None:
+            hi = self.rho_high
+            if certify(hi, "upper"):
+                return hi
+        else:
+            hi = lo * self.growth
+            for _ in range(self.max_expansions):
+                if not certify(hi, "upper"):
+                    break
+                lo, hi = hi, hi * self.growth
+            else:
+                return lo
+
+        for _ in range(self.max_iter):
+            if hi - lo <= self.rtol * lo:
+                break
+            mid = 0.5 * (lo + hi)
+            if certify(mid, "bisection"):
+                lo = mid
+            else:
+                hi = mid
+        return lo
