@@ -296,20 +296,27 @@ class ROACertifier(BaseEstimator):
             "converged": bool(tail.converged_), "at_boundary": tail.at_boundary_,
             "infinite_reason": tail.infinite_reason_,
         }
+        stats["bound_method"] = getattr(tail, "bound_method_", None)
+        relies_on_gev = bool(getattr(tail, "relies_on_gev_", True))
         bound = float(tail.upper_bound_)
         if not np.isfinite(bound):
             status, reason = "inconclusive", (tail.infinite_reason_
                                               or "the upper bound is infinite")
-        elif not tail.converged_:
+        elif relies_on_gev and not tail.converged_:
             status, reason = "inconclusive", "the tail fit did not converge"
-        elif not tail.gof_passed_:
+        elif relies_on_gev and not tail.gof_passed_:
             status, reason = "inconclusive", (
                 f"goodness of fit rejected the GEV model (p = {tail.gof_pvalue_:.3g})")
+        elif bound < sample.max_observed:
+            status, reason = "inconclusive", (
+                f"the upper bound {bound:.6g} lies below a value the sampler observed "
+                f"({sample.max_observed:.6g}): the tail model does not hold here")
         elif bound >= 0:
             status, reason = "inconclusive", (
                 f"upper bound {bound:.4g} is not negative (no counterexample seen)")
         else:
-            status, reason = "certified", f"upper bound {bound:.4g} < 0 at {confidence:g}"
+            status, reason = "certified", (
+                f"upper bound {bound:.4g} < 0 at {confidence:g} ({stats['bound_method']})")
         return LevelResult(status=status, reason=reason, upper_bound=bound,
                            counterexample=None, tail=stats,
                            time_s=time.perf_counter() - t0, **common)
@@ -396,10 +403,20 @@ class ROACertifier(BaseEstimator):
         return None
 
     def _confirm(self, certify, rho, max_attempts=3):
-        """Re-test the chosen level with fresh chains; step down through certified levels."""
+        """Re-test the chosen level with fresh chains, stepping down on failure.
+
+        Tries the certified levels at or below ``rho`` from the top, then levels
+        ``rho (1 - rtol)^j`` below them, at most ``max_attempts`` in all; a level
+        counts only if this fresh, independent run certifies it too.
+        """
         levels = sorted({r.rho for r in self.results_ if r.certified and r.rho <= rho},
                         reverse=True)
-        for level in levels[:max_attempts]:
+        rtol = float(self.search_.get_params().get("rtol", 0.01))
+        j = 1
+        while len(levels) < max_attempts:
+            levels.append(rho * (1.0 - rtol) ** j)
+            j += 1
+        for level in sorted(set(levels), reverse=True)[:max_attempts]:
             if certify(level, "confirm"):
                 return level, self.results_[-1]
         return 0.0, None

@@ -334,7 +334,7 @@ class Region:
         for shrink in (1.0, 1.0 - 1e-12, 1.0 - 1e-9):
             xs = x * shrink
             v, vdot = lie_derivative(self.system, self.V, xs.detach())
-            v, vdot = float(v[0]), float(vdot[0])
+            v, vdot = float(v[0].detach()), float(vdot[0].detach())
             if 0 < v <= self.rho and vdot >= 0 and math.isfinite(vdot):
                 return xs[0].detach().cpu().numpy()
         return None

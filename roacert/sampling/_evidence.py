@@ -10,7 +10,8 @@ __all__ = ["coverage_evidence"]
 def coverage_evidence(sample, manifold_dim, rel_tol=1e-3, delta=1e-4):
     """Summarise how well independent chains covered the region.
 
-    Chain results are grouped into distinct local maxima by their values: two
+    Chains' best values (``sample.local_maxima``) are grouped into distinct local
+    maxima by value: two
     chains belong to the same maximum when their values differ by less than
     ``rel_tol`` times the spread of the monitored quantity over the start points.
 
@@ -36,7 +37,7 @@ def coverage_evidence(sample, manifold_dim, rel_tol=1e-3, delta=1e-4):
         (``-2/d``, the shape expected for raw Langevin samples near a
         non-degenerate maximum); ``warning`` (a sentence, or ``""``).
     """
-    values = np.sort(np.asarray(sample.values, dtype=float))[::-1]
+    values = np.sort(np.asarray(sample.local_maxima, dtype=float))[::-1]
     n = values.size
     tol = rel_tol * max(float(sample.diagnostics.get("q_scale", 0.0)), 1e-300)
     gaps = -np.diff(values)

@@ -23,10 +23,15 @@ class SampleResult:
     Attributes
     ----------
     values : ndarray of shape (n_chains,)
-        Each chain's result: the largest monitored value along its own trajectory.
-        Chains are independent, so these values are i.i.d.
+        Each chain's result, the value the tail statistics see: the monitored
+        quantity at a small random perturbation of the chain's best state (see
+        ``dither`` in :class:`LangevinSampler`), or its best value when
+        ``dither=0``. Chains are independent, so these values are i.i.d.
+    local_maxima : ndarray of shape (n_chains,)
+        Each chain's best value along its own trajectory (after polishing, the
+        height of the local maximum it reached).
     states : ndarray of shape (n_chains, dim)
-        The states (original coordinates) where those values were reached.
+        The states (original coordinates) where those best values were reached.
     max_observed : float
         Largest monitored value evaluated anywhere.
     argmax_state : ndarray of shape (dim,)
@@ -41,6 +46,7 @@ class SampleResult:
     """
 
     values: np.ndarray
+    local_maxima: np.ndarray
     states: np.ndarray
     max_observed: float
     argmax_state: np.ndarray
@@ -85,6 +91,18 @@ class LangevinSampler(BaseEstimator):
         from a fresh start with probability ``reseed_prob`` (it keeps its best value
         so far). Decisions are per chain, so chains stay independent.
     reseed_prob : float, default=0.1
+    dither : float or "auto", default="auto"
+        Size, relative to the region's radius, of the one random perturbation
+        (projected onto the region's tangent cone, then retracted) drawn around each
+        chain's best state after polishing; the chain's result is the monitored
+        value there. Polished chains end *on* local maxima, so their values are
+        atoms that no continuous tail law fits; the perturbation turns each into a
+        continuous law whose right endpoint is still the local maximum (the
+        perturbation can land on it) with the power-law tail ``eps^a``,
+        ``a <= (d + 1) / 2``, that the order-statistic bound assumes. The price is
+        a bias of the bound of order ``dither**2`` times the curvature.
+        ``"auto"`` is 1e-3 for float64 and 3e-2 for float32 (the values must stay
+        resolvable in the dtype); ``0`` reports the polished values themselves.
     precondition : bool, default=True
         Whiten by the Hessian of ``V`` at the origin, making level sets near-spheres.
     dtype : {"float64", "float32"}, default="float64"
@@ -109,6 +127,7 @@ class LangevinSampler(BaseEstimator):
         "grad_clip": [Interval(Real, 0, None, closed="neither")],
         "reseed_every": [Interval(Integral, 1, None, closed="left"), None],
         "reseed_prob": [Interval(Real, 0, 1, closed="both")],
+        "dither": [Interval(Real, 0, None, closed="left"), StrOptions({"auto"})],
         "precondition": ["boolean"],
         "dtype": [StrOptions({"float64", "float32"})],
         "device": [str, torch.device],
@@ -117,7 +136,7 @@ class LangevinSampler(BaseEstimator):
 
     def __init__(self, *, n_chains=1024, n_steps=300, step_size=0.02, temperature=0.05,
                  n_polish_steps=200, grad_clip=10.0, reseed_every=None, reseed_prob=0.1,
-                 precondition=True, dtype="float64", device="cpu", random_state=None):
+                 dither="auto", precondition=True, dtype="float64", device="cpu", random_state=None):
         self.n_chains = n_chains
         self.n_steps = n_steps
         self.step_size = step_size
@@ -126,6 +145,7 @@ class LangevinSampler(BaseEstimator):
         self.grad_clip = grad_clip
         self.reseed_every = reseed_every
         self.reseed_prob = reseed_prob
+        self.dither = dither
         self.precondition = precondition
         self.dtype = dtype
         self.device = device
@@ -136,6 +156,11 @@ class LangevinSampler(BaseEstimator):
         gen = torch.Generator(device=torch.device(self.device))
         gen.manual_seed(int(seed))
         return gen
+
+    def _dither(self):
+        if self.dither == "auto":
+            return 3e-2 if self.dtype == "float32" else 1e-3
+        return float(self.dither)
 
     @property
     def torch_dtype(self):
@@ -238,10 +263,24 @@ class LangevinSampler(BaseEstimator):
             if torch.all(h < 1e-12):
                 break
 
-        values = best_q.detach().cpu().numpy().astype(float)
+        # ---- dither: one perturbation of each chain's best state (see `dither`)
+        values_t = best_q
+        dither = self._dither()
+        if dither > 0 and not stopped:
+            _, _, v_b, n_b = region.evaluate(best_y)
+            z = torch.randn(n, dim, generator=gen, dtype=y.dtype, device=y.device)
+            z = region.project(z, v_b, n_b)
+            z = z * (dither * radius / np.sqrt(dof))
+            y_d = region.retract(best_y + z)
+            values_t, _, _, _ = region.evaluate(y_d, need_grad=False)
+            stopped = record(values_t, y_d)
+
+        values = values_t.detach().cpu().numpy().astype(float)
+        local_maxima = best_q.detach().cpu().numpy().astype(float)
         states = region.to_x(best_y).detach().cpu().numpy().astype(float)
         return SampleResult(
             values=values,
+            local_maxima=local_maxima,
             states=states,
             max_observed=float(state["max"]),
             argmax_state=region.to_x(state["arg"][None, :])[0].detach().cpu().numpy(),

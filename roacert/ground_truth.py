@@ -1,0 +1,66 @@
+"""Problems whose certified answer is known exactly, for tests, benchmarks and audits.
+
+Linear systems with quadratic candidates
+    For ``dx/dt = M x`` and ``V(x) = x^T P x`` the Lie derivative is
+    ``Vdot = x^T W x`` with ``W = M^T P + P M``. The maximum of ``Vdot`` on
+    ``{V = rho}`` is ``rho * lambda_max(W, P)`` (largest eigenvalue of the
+    symmetric-definite pencil) and the supremum of ``Vdot / V`` on
+    ``{0 < V <= rho}`` is ``lambda_max(W, P)`` itself, for every ``rho``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+from sklearn.utils import check_random_state
+
+from roacert.lyapunov import QuadraticLyapunov
+from roacert.systems import LinearSystem
+
+__all__ = ["LinearQuadraticCase", "linear_quadratic_case", "pencil_max"]
+
+
+def pencil_max(M, P):
+    """``lambda_max(M^T P + P M, P)``: the exact supremum of ``Vdot / V``."""
+    M = np.asarray(M, dtype=float)
+    P = np.asarray(P, dtype=float)
+    W = M.T @ P + P @ M
+    return float(scipy.linalg.eigh(W, P, eigvals_only=True)[-1])
+
+
+@dataclass
+class LinearQuadraticCase:
+    """A dense linear system, a quadratic candidate and the exact answers.
+
+    Attributes
+    ----------
+    system : LinearSystem
+    V : QuadraticLyapunov
+    ratio_max : float
+        Exact supremum of ``Vdot / V`` (negative: every level is certified in the
+        sublevel formulation).
+    """
+
+    system: LinearSystem
+    V: QuadraticLyapunov
+    ratio_max: float
+
+    def exact(self, region, rho=1.0):
+        """Exact supremum of the monitored quantity at level ``rho``."""
+        return self.ratio_max if region == "sublevel" else rho * self.ratio_max
+
+
+def linear_quadratic_case(n, random_state=None):
+    """Dense non-normal Hurwitz ``M`` and ``P`` from ``M^T P + P M = -Q`` with a random ``Q``.
+
+    ``Q = B B^T / n + 0.1 I`` with Gaussian ``B``, so the candidate is not the
+    trivial ``Q = I`` one.
+    """
+    rng = check_random_state(random_state)
+    system = LinearSystem.random_dense(n, random_state=rng.randint(2**31 - 1))
+    B = rng.standard_normal((n, n))
+    Q = B @ B.T / n + 0.1 * np.eye(n)
+    V = QuadraticLyapunov.from_linearization(system, Q=Q)
+    return LinearQuadraticCase(system=system, V=V, ratio_max=pencil_max(system.M, V.P))

@@ -1,0 +1,361 @@
+"""Dictionary Gram-matrix candidates ``V(x) = z(x)^T Q z(x)`` (paper section IV-A)."""
+
+from __future__ import annotations
+
+import itertools
+from numbers import Integral, Real
+
+import numpy as np
+import torch
+from sklearn.base import BaseEstimator, _fit_context
+from sklearn.utils import check_random_state
+from sklearn.utils._param_validation import Interval
+from sklearn.utils.validation import check_is_fitted
+
+from roacert.exceptions import SystemShapeError
+from roacert.lyapunov._quadratic import QuadraticLyapunov
+from roacert.systems._base import _TensorCache
+
+__all__ = ["DictGramLyapunov", "monomial_exponents"]
+
+# Relative weight of the identity in Q = tau * S / trace(S), S = L L^T + jitter * I.
+_JITTER = 1e-6
+# Initial Gram block of the monomials of degree >= 2, relative to trace(P) / dim.
+_INIT_HIGHER = 1e-2
+# Default training radius, as a multiple of the linearization ellipsoid's radius.
+_RADIUS_FACTOR = 1.25
+
+
+def monomial_exponents(dim, degree):
+    """Exponents of all monomials of total degree 1 to ``degree``.
+
+    Graded order: the ``dim`` monomials of degree 1 (``x_1, ..., x_dim``)
+    first, then degree 2, and so on; within a degree, lexicographic order of
+    the sorted variable tuples (``itertools.combinations_with_replacement``).
+
+    Parameters
+    ----------
+    dim : int
+    degree : int
+
+    Returns
+    -------
+    exponents : ndarray of shape (n_monomials, dim), dtype=int64
+        ``n_monomials = C(dim + degree, degree) - 1``.
+    """
+    return _monomial_tree(dim, degree)[0]
+
+
+def _monomial_tree(dim, degree):
+    """Exponents plus, for every monomial of degree >= 2, a parent and a variable.
+
+    Monomial ``(v_1 <= ... <= v_k)`` equals monomial ``(v_1, ..., v_{k-1})``
+    times ``x_{v_k}``; ``parent`` indexes the former in the graded list.
+    """
+    tuples = []
+    for k in range(1, degree + 1):
+        tuples.extend(itertools.combinations_with_replacement(range(dim), k))
+    index = {t: i for i, t in enumerate(tuples)}
+    exps = np.zeros((len(tuples), dim), dtype=np.int64)
+    for i, t in enumerate(tuples):
+        for v in t:
+            exps[i, v] += 1
+    parent = np.array([index[t[:-1]] for t in tuples[dim:]], dtype=np.int64)
+    last = np.array([t[-1] for t in tuples[dim:]], dtype=np.int64)
+    return exps, parent, last
+
+
+def _monomials(x, parent, last):
+    """Evaluate the dictionary ``z(x)`` of :func:`monomial_exponents`, batched."""
+    z = x
+    start = 0  # index in z of the first monomial of the previous degree
+    count = x.shape[1]
+    n_done = 0
+    while n_done < parent.shape[0]:
+        # Monomials of the next degree have parents among the previous degree's block.
+        sel = (parent[n_done:] >= start) & (parent[n_done:] < start + count)
+        n_next = int(sel.sum()) if not isinstance(sel, torch.Tensor) else int(sel.sum().item())
+        p = parent[n_done : n_done + n_next]
+        v = last[n_done : n_done + n_next]
+        block = z[:, p] * x[:, v]
+        start, count = z.shape[1], n_next
+        z = torch.cat((z, block), dim=1)
+        n_done += n_next
+    return z
+
+
+def _gram(L, jitter, tau):
+    """Symmetric positive definite ``Q = tau * S / trace(S)``, ``S = L L^T + jitter I``."""
+    L = torch.tril(L)
+    S = L @ L.T
+    S = S + (jitter * torch.trace(S).detach() / S.shape[0]) * torch.eye(
+        S.shape[0], dtype=S.dtype, device=S.device
+    )
+    return tau * S / torch.trace(S)
+
+
+def _linearization_level(system, P, n_dirs, generator, dtype):
+    """Smallest level ``x^T P x`` where ``Vdot_P >= 0`` along random rays (inf if none).
+
+    A coarse, sampled estimate of the level certified by the linearization
+    quadratic; used only to set the scale of the training region.
+    """
+    from roacert.lyapunov._lie import lie_derivative
+
+    dim = P.shape[0]
+    Pt = torch.tensor(np.array(P), dtype=dtype)
+    u = torch.randn(n_dirs, dim, generator=generator, dtype=dtype)
+    u = u / torch.sqrt(((u @ Pt) * u).sum(dim=1, keepdim=True))  # u^T P u = 1
+    s = torch.logspace(-3, 3, 241, dtype=dtype)  # steps of ~6 %
+    x = (s[:, None, None] * u[None]).reshape(-1, dim)
+    V = QuadraticLyapunov(P)
+    with torch.no_grad():
+        _, vdot = lie_derivative(system, V, x)
+    bad = (vdot.detach() >= 0) | ~torch.isfinite(vdot.detach())
+    bad = bad.reshape(s.shape[0], n_dirs).any(dim=1)
+    if not bool(bad.any()):
+        return float("inf")
+    return float(s[int(torch.nonzero(bad)[0, 0])] ** 2)
+
+
+class DictGramLyapunov(BaseEstimator):
+    """Dictionary Gram-matrix Lyapunov candidate trained on the decrease condition.
+
+    ``V(x) = z(x)^T Q z(x)`` where ``z(x)`` lists every monomial of the state
+    of degree 1 to ``degree`` (no constant, so ``V(0) = 0``) and ``Q`` is
+    symmetric positive definite by construction. ``fit`` trains ``Q`` by
+    gradient descent (Adam) on the hinge loss of the strict decrease
+    condition, ``mean(max(0, Vdot / V + eps))`` over sampled states (the paper's
+    hinge on ``Vdot + eps V``, divided by ``V > 0`` so that it is scale free).
+
+    Parameters
+    ----------
+    degree : int, default=2
+        Largest monomial degree in ``z``; ``V`` is then a polynomial of degree
+        ``2 * degree``. The dictionary has ``C(dim + degree, degree) - 1``
+        entries, so keep ``degree=1`` (a quadratic ``V``) in high dimension.
+    eps : float, default=0.1
+        Margin of the decrease condition ``Vdot + eps V <= 0``.
+    n_samples : int, default=4096
+        Training states, drawn once, uniformly in the ball of radius
+        ``sample_radius``.
+    sample_radius : float, default=None
+        Radius of the training ball. None: ``1.25`` times the largest radius
+        of the ellipsoid ``{x^T P x <= rho_lin}``, where ``P`` solves the
+        Lyapunov equation of the linearization and ``rho_lin`` is a ray-sampled
+        estimate of the level that ``x^T P x`` certifies (``1`` if every ray
+        decreases, as for a linear system).
+    n_iter : int, default=1000
+        Adam steps (full batch). Training stops early if the loss reaches 0.
+    learning_rate : float, default=1e-2
+    random_state : int, RandomState instance or None, default=None
+        Seeds the training states (through a local ``torch.Generator``).
+    dtype : torch.dtype, default=torch.float64
+        Precision of training. Evaluation follows the dtype of its input.
+
+    Attributes
+    ----------
+    Q_ : ndarray of shape (n_monomials, n_monomials)
+        Fitted Gram matrix (float64, symmetric positive definite).
+    exponents_ : ndarray of shape (n_monomials, dim)
+        Exponents of the monomials in ``z``, see :func:`monomial_exponents`.
+    dim_ : int
+    sample_radius_ : float
+        Radius of the training ball actually used.
+    loss_curve_ : list of float
+        Hinge loss at each step, before the update.
+    n_iter_ : int
+        Steps run.
+
+    See Also
+    --------
+    QuadraticLyapunov.from_linearization : The starting point of training.
+
+    Notes
+    -----
+    Paper section IV-A fixes the form ``z^T Q z``, ``Q > 0``, and the hinge
+    penalty on ``Vdot + eps V > 0``. It is silent on the rest; our choices:
+
+    * ``Q = tau * S / trace(S)``, ``S = L L^T + 1e-6 (trace(L L^T) / m) I``
+      with ``L`` lower triangular: positive definite for every ``L``, and of
+      fixed trace ``tau``. The hinge loss is positively homogeneous in ``Q``,
+      so without the trace fixed it would be minimised by shrinking ``Q``.
+    * ``tau`` and the start: ``S`` starts at ``blockdiag(P, 0.01 trace(P) /
+      dim * I)``, ``P`` from ``A^T P + P A = -I`` at the linearization, so
+      training starts from the linearization candidate (up to small
+      higher-order terms); ``tau = trace`` of that start.
+    * The training states are drawn once and reused, so a step is a
+      deterministic full-batch Adam step and ``fit`` is reproducible.
+
+    The loss does not maximise the certified level directly; the fitted
+    ``V`` is only a candidate, to be certified.
+
+    Examples
+    --------
+    >>> from roacert.systems import VanDerPol
+    >>> from roacert.lyapunov import DictGramLyapunov
+    >>> V = DictGramLyapunov(n_iter=50, random_state=0).fit(VanDerPol())
+    >>> V.Q_.shape
+    (5, 5)
+    """
+
+    _parameter_constraints = {
+        "degree": [Interval(Integral, 1, None, closed="left")],
+        "eps": [Interval(Real, 0, None, closed="left")],
+        "n_samples": [Interval(Integral, 1, None, closed="left")],
+        "sample_radius": [Interval(Real, 0, None, closed="neither"), None],
+        "n_iter": [Interval(Integral, 1, None, closed="left")],
+        "learning_rate": [Interval(Real, 0, None, closed="neither")],
+        "random_state": ["random_state"],
+        "dtype": [torch.dtype],
+    }
+
+    def __init__(
+        self,
+        *,
+        degree=2,
+        eps=0.1,
+        n_samples=4096,
+        sample_radius=None,
+        n_iter=1000,
+        learning_rate=1e-2,
+        random_state=None,
+        dtype=torch.float64,
+    ):
+        self.degree = degree
+        self.eps = eps
+        self.n_samples = n_samples
+        self.sample_radius = sample_radius
+        self.n_iter = n_iter
+        self.learning_rate = learning_rate
+        self.random_state = random_state
+        self.dtype = dtype
+
+    @_fit_context(prefer_skip_nested_validation=True)
+    def fit(self, system):
+        """Train ``Q`` on the decrease condition along ``system``.
+
+        Parameters
+        ----------
+        system : callable with attribute ``dim``
+            The origin must be an equilibrium with a Hurwitz linearization.
+
+        Returns
+        -------
+        self : DictGramLyapunov
+
+        Raises
+        ------
+        NotAnEquilibriumError, NotLocallyStableError
+            From the linearization step.
+        """
+        dtype = self.dtype
+        P = QuadraticLyapunov.from_linearization(system).P
+        dim = P.shape[0]
+        exps, parent, last = _monomial_tree(dim, self.degree)
+        m = exps.shape[0]
+        rng = check_random_state(self.random_state)
+        seed = int(rng.randint(np.iinfo(np.int32).max))
+        gen = torch.Generator().manual_seed(seed)
+
+        if self.sample_radius is None:
+            rho_lin = _linearization_level(system, P, 256, gen, dtype)
+            if not np.isfinite(rho_lin):
+                rho_lin = 1.0
+            radius = _RADIUS_FACTOR * float(np.sqrt(rho_lin / np.linalg.eigvalsh(P)[0]))
+        else:
+            radius = float(self.sample_radius)
+
+        # Uniform states in the ball: Gaussian directions, radius ~ R U^(1/dim).
+        d = torch.randn(self.n_samples, dim, generator=gen, dtype=dtype)
+        d = d / d.norm(dim=1, keepdim=True)
+        r = radius * torch.rand(self.n_samples, 1, generator=gen, dtype=dtype) ** (1.0 / dim)
+        X = d * r
+        parent_t = torch.as_tensor(parent)
+        last_t = torch.as_tensor(last)
+        with torch.no_grad():
+            fx = system(X)
+        if not isinstance(fx, torch.Tensor) or fx.shape != X.shape:
+            raise SystemShapeError(
+                f"The system must map (batch, dim) = {tuple(X.shape)} tensors to the same "
+                "shape."
+            )
+        # z(x) and its derivative along the flow, dz/dx f(x), once for all steps:
+        # V = z^T Q z and Vdot = 2 z^T Q (dz/dx f).
+        z, w = torch.func.jvp(lambda y: _monomials(y, parent_t, last_t), (X,), (fx.detach(),))
+        z, w = z.detach(), w.detach()
+
+        S0 = np.eye(m) * (_INIT_HIGHER * np.trace(P) / dim)
+        S0[:dim, :dim] = P
+        tau = float(np.trace(S0))
+        L = torch.tensor(np.linalg.cholesky(S0), dtype=dtype, requires_grad=True)
+        opt = torch.optim.Adam([L], lr=self.learning_rate)
+        loss_curve = []
+        n_done = 0
+        for _ in range(self.n_iter):
+            Q = _gram(L, _JITTER, tau)
+            zQ = z @ Q
+            v = (zQ * z).sum(dim=1)
+            vdot = 2.0 * (zQ * w).sum(dim=1)
+            # Hinge on the decay ratio: scale free, so states near the origin (where
+            # the quadratic block alone decides) weigh as much as distant ones.
+            loss = torch.relu(vdot / v + self.eps).mean()
+            loss_curve.append(float(loss.detach()))
+            if loss_curve[-1] == 0.0:
+                break
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            n_done += 1
+
+        with torch.no_grad():
+            Q = _gram(L, _JITTER, tau).to(torch.float64).cpu().numpy()
+        Q = 0.5 * (Q + Q.T)
+        self.Q_ = Q
+        self.exponents_ = exps
+        self.dim_ = dim
+        self.sample_radius_ = radius
+        self.loss_curve_ = loss_curve
+        self.n_iter_ = n_done
+        self._Q_cache = _TensorCache(Q)
+        self._tree = (parent, last)
+        return self
+
+    def __call__(self, x):
+        """Evaluate ``V(x) = z(x)^T Q_ z(x)``.
+
+        Parameters
+        ----------
+        x : torch.Tensor of shape (batch, dim)
+
+        Returns
+        -------
+        v : torch.Tensor of shape (batch,)
+            Same dtype and device as ``x``.
+        """
+        check_is_fitted(self, "Q_")
+        if x.ndim != 2 or x.shape[1] != self.dim_:
+            raise SystemShapeError(
+                f"V expects states of shape (batch, {self.dim_}), got {tuple(x.shape)}."
+            )
+        cache = getattr(self, "_Q_cache", None)
+        if cache is None or cache.array.shape != self.Q_.shape:
+            self._Q_cache = cache = _TensorCache(self.Q_)
+            self._tree = _monomial_tree(self.dim_, self.degree)[1:]
+        parent, last = self._tree
+        z = _monomials(
+            x, torch.as_tensor(parent, device=x.device), torch.as_tensor(last, device=x.device)
+        )
+        return ((z @ cache.get(x)) * z).sum(dim=-1)
+
+    def hessian_at_origin(self):
+        """Hessian of ``V`` at the origin, ``2 Q_[:dim, :dim]``.
+
+        Only the degree-1 block of ``z`` contributes second-order terms.
+
+        Returns
+        -------
+        H : ndarray of shape (dim, dim)
+        """
+        check_is_fitted(self, "Q_")
+        return 2.0 * np.array(self.Q_[: self.dim_, : self.dim_])

@@ -1,0 +1,20 @@
+"""Dynamical systems ``dx/dt = f(x)`` with an equilibrium at the origin.
+
+A *system* is any object with an integer attribute ``dim`` that maps a
+``(batch, dim)`` torch tensor to a ``(batch, dim)`` tensor of the same dtype
+and device, built from differentiable torch operations.
+"""
+
+from roacert.systems._base import ODESystem
+from roacert.systems._checks import check_equilibrium, check_hurwitz, jacobian_at_origin
+from roacert.systems._linear import LinearSystem
+from roacert.systems._vanderpol import VanDerPol
+
+__all__ = [
+    "ODESystem",
+    "VanDerPol",
+    "LinearSystem",
+    "jacobian_at_origin",
+    "check_equilibrium",
+    "check_hurwitz",
+]

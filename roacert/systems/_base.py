@@ -1,0 +1,79 @@
+"""Plain-function systems and the shared tensor cache of parameterised systems."""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+__all__ = ["ODESystem"]
+
+
+class _TensorCache:
+    """Torch copies of a numpy array, one per ``(dtype, device)``.
+
+    The array is copied and made read-only on construction, so a cached
+    tensor can never go stale.
+    """
+
+    def __init__(self, array):
+        array = np.array(array, dtype=np.float64, copy=True)
+        array.setflags(write=False)
+        self.array = array
+        self._tensors = {}
+
+    def get(self, like):
+        """Return the array as a tensor with the dtype and device of ``like``."""
+        key = (like.dtype, like.device)
+        tensor = self._tensors.get(key)
+        if tensor is None:
+            tensor = torch.tensor(np.array(self.array), dtype=like.dtype, device=like.device)
+            self._tensors[key] = tensor
+        return tensor
+
+    def __getstate__(self):
+        # Tensors on a GPU do not travel well through pickle; rebuild them lazily.
+        return {"array": self.array, "_tensors": {}}
+
+
+class ODESystem:
+    """Autonomous ODE ``dx/dt = f(x)`` given by a plain torch function.
+
+    Parameters
+    ----------
+    f : callable
+        Maps a ``(batch, dim)`` tensor to a ``(batch, dim)`` tensor of the same
+        dtype and device. It must be built from differentiable torch
+        operations: the sampler takes second derivatives through it.
+    dim : int
+        State dimension.
+    name : str, default=None
+        Label used in ``repr``; defaults to the name of ``f``.
+
+    See Also
+    --------
+    VanDerPol, LinearSystem : Systems with stored parameters.
+
+    Examples
+    --------
+    >>> import torch
+    >>> from roacert.systems import ODESystem
+    >>> sys = ODESystem(lambda x: -x + x**3, dim=2, name="cubic")
+    >>> sys(torch.ones(3, 2)).shape
+    torch.Size([3, 2])
+    """
+
+    def __init__(self, f, dim, name=None):
+        if not callable(f):
+            raise TypeError(f"f must be callable, got {type(f).__name__}.")
+        if isinstance(dim, bool) or int(dim) != dim or dim < 1:
+            raise ValueError(f"dim must be a positive integer, got {dim!r}.")
+        self.f = f
+        self.dim = int(dim)
+        self.name = name
+
+    def __call__(self, x):
+        return self.f(x)
+
+    def __repr__(self):
+        name = self.name if self.name is not None else getattr(self.f, "__name__", "f")
+        return f"ODESystem(f={name}, dim={self.dim})"

@@ -1,0 +1,120 @@
+"""Local checks at the origin: equilibrium, linearization and its stability."""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from roacert.exceptions import NotAnEquilibriumError, NotLocallyStableError, SystemShapeError
+
+__all__ = ["jacobian_at_origin", "check_equilibrium", "check_hurwitz"]
+
+
+def _system_dim(system):
+    dim = getattr(system, "dim", None)
+    if dim is None or isinstance(dim, bool) or int(dim) != dim or dim < 1:
+        raise SystemShapeError(
+            f"{system!r} has no positive integer attribute `dim`; give the system a `dim` "
+            "attribute equal to its state dimension."
+        )
+    return int(dim)
+
+
+def jacobian_at_origin(system, dtype=torch.float64):
+    """Jacobian ``A = df/dx(0)`` of the vector field at the origin.
+
+    Parameters
+    ----------
+    system : callable with attribute ``dim``
+        Maps ``(batch, dim)`` tensors to ``(batch, dim)`` tensors.
+    dtype : torch.dtype, default=torch.float64
+        Precision in which the Jacobian is taken by autograd.
+
+    Returns
+    -------
+    A : ndarray of shape (dim, dim)
+        ``A[i, j] = d f_i / d x_j`` at ``x = 0``, float64. For a
+        :class:`~roacert.systems.LinearSystem` this is its matrix ``M``.
+    """
+    from roacert.systems._linear import LinearSystem
+
+    if isinstance(system, LinearSystem):
+        return np.array(system.M, dtype=np.float64)
+    dim = _system_dim(system)
+    x0 = torch.zeros(dim, dtype=dtype)
+
+    def f_single(z):
+        return system(z.reshape(1, dim)).reshape(dim)
+
+    A = torch.autograd.functional.jacobian(f_single, x0)
+    return A.detach().cpu().numpy().astype(np.float64).reshape(dim, dim)
+
+
+def check_equilibrium(system, atol=1e-8, dtype=torch.float64):
+    """Check that the origin is an equilibrium, ``f(0) = 0``.
+
+    Parameters
+    ----------
+    system : callable with attribute ``dim``
+    atol : float, default=1e-8
+        Largest accepted ``max_i |f_i(0)|``.
+    dtype : torch.dtype, default=torch.float64
+
+    Returns
+    -------
+    f0 : ndarray of shape (dim,)
+        The value ``f(0)``.
+
+    Raises
+    ------
+    NotAnEquilibriumError
+        If ``max_i |f_i(0)| > atol``.
+    """
+    dim = _system_dim(system)
+    with torch.no_grad():
+        f0 = system(torch.zeros(1, dim, dtype=dtype))
+    f0 = np.asarray(f0.detach().cpu().numpy(), dtype=np.float64).reshape(-1)
+    if f0.shape != (dim,):
+        raise SystemShapeError(
+            f"system(zeros(1, {dim})) returned {f0.size} values; it must return a "
+            f"(1, {dim}) tensor."
+        )
+    if not np.all(np.isfinite(f0)) or np.max(np.abs(f0)) > atol:
+        raise NotAnEquilibriumError(
+            f"The origin is not an equilibrium: f(0) = {np.array2string(f0, precision=6)} "
+            f"(max |f_i(0)| = {np.max(np.abs(f0)):.3g} > atol = {atol:.3g}). Shift the state "
+            "so that the equilibrium to certify sits at x = 0."
+        )
+    return f0
+
+
+def check_hurwitz(A):
+    """Check that every eigenvalue of ``A`` has a negative real part.
+
+    Parameters
+    ----------
+    A : array-like of shape (dim, dim)
+
+    Returns
+    -------
+    eigvals : ndarray of shape (dim,)
+        The eigenvalues of ``A`` (complex).
+
+    Raises
+    ------
+    NotLocallyStableError
+        If some eigenvalue has a real part ``>= 0``; the message names the one
+        with the largest real part.
+    """
+    A = np.asarray(A, dtype=np.float64)
+    if A.ndim != 2 or A.shape[0] != A.shape[1]:
+        raise SystemShapeError(f"A must be a square matrix, got shape {A.shape}.")
+    eigvals = np.linalg.eigvals(A)
+    worst = eigvals[np.argmax(eigvals.real)]
+    if not np.isfinite(worst) or worst.real >= 0:
+        raise NotLocallyStableError(
+            f"The linearization at the origin is not Hurwitz: eigenvalue {worst:.6g} has real "
+            f"part {worst.real:.6g} >= 0, so the origin is not locally exponentially stable "
+            "and there is no region of attraction to certify."
+        )
+    return eigvals
