@@ -10,7 +10,9 @@ Linear systems with quadratic candidates
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass
+from importlib import resources
 
 import numpy as np
 import scipy.linalg
@@ -19,7 +21,7 @@ from sklearn.utils import check_random_state
 from roacert.lyapunov import QuadraticLyapunov
 from roacert.systems import LinearSystem
 
-__all__ = ["LinearQuadraticCase", "linear_quadratic_case", "pencil_max"]
+__all__ = ["LinearQuadraticCase", "linear_quadratic_case", "pencil_max", "load_vdp_reference"]
 
 
 def pencil_max(M, P):
@@ -64,3 +66,19 @@ def linear_quadratic_case(n, random_state=None):
     Q = B @ B.T / n + 0.1 * np.eye(n)
     V = QuadraticLyapunov.from_linearization(system, Q=Q)
     return LinearQuadraticCase(system=system, V=V, ratio_max=pencil_max(system.M, V.P))
+
+
+def load_vdp_reference():
+    """Ground truth of the reversed Van der Pol benchmark, shipped with roacert.
+
+    Returns
+    -------
+    reference : dict
+        ``true_roa_area`` (area inside the unstable limit cycle),
+        ``quadratic_from_linearisation`` (``P`` and its exact level ``rho_star``)
+        and ``candidates``: SOS polynomials (``V_terms`` in the
+        :meth:`PolynomialLyapunov.from_terms <roacert.lyapunov.PolynomialLyapunov.from_terms>`
+        format) with their exact levels (``grid_exact_rho``).
+    """
+    text = resources.files("roacert").joinpath("data/vdp_reference.json").read_text()
+    return json.loads(text)

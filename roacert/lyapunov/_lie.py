@@ -113,6 +113,8 @@ def lie_derivative(system, V, x, create_graph=False, return_grad=False):
             )
         (grad_v,) = torch.autograd.grad(v.sum(), x, create_graph=create_graph)
         vdot = (grad_v * fx).sum(dim=-1)
+    if not create_graph:
+        v, vdot, grad_v = v.detach(), vdot.detach(), grad_v.detach()
     if return_grad:
         return v, vdot, grad_v
     return v, vdot

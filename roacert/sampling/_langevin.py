@@ -81,9 +81,11 @@ class LangevinSampler(BaseEstimator):
         Initial temperature per degree of freedom, in the same normalised units
         (the Gibbs law ``exp(q / T)`` uses ``T = temperature / d`` so that the
         optimality gap ``(T/2) chi2_d`` does not grow with the dimension ``d``).
-    n_polish_steps : int, default=200
-        Greedy ascent steps after the Langevin phase, with a per-chain step that
-        grows on success and halves on failure (monotone, scale free).
+    n_polish_steps : int, default=1000
+        Largest number of greedy ascent steps after the Langevin phase, with a
+        per-chain step that grows on success and halves on failure (monotone,
+        scale free). Stops early once no chain gains more than ``1e-13`` of the
+        monitored quantity's scale in 25 steps.
     grad_clip : float, default=10.0
         Largest norm of a chain's normalised gradient.
     reseed_every : int or None, default=None
@@ -135,7 +137,7 @@ class LangevinSampler(BaseEstimator):
     }
 
     def __init__(self, *, n_chains=1024, n_steps=300, step_size=0.02, temperature=0.05,
-                 n_polish_steps=200, grad_clip=10.0, reseed_every=None, reseed_prob=0.1,
+                 n_polish_steps=1000, grad_clip=10.0, reseed_every=None, reseed_prob=0.1,
                  dither="auto", precondition=True, dtype="float64", device="cpu", random_state=None):
         self.n_chains = n_chains
         self.n_steps = n_steps
@@ -245,7 +247,8 @@ class LangevinSampler(BaseEstimator):
         if self.n_polish_steps and not stopped:
             q, g, v, nrm = region.evaluate(y)
         h = torch.full((n,), eta, dtype=y.dtype, device=y.device)
-        for _ in range(self.n_polish_steps):
+        q_check = q.clone()
+        for i in range(self.n_polish_steps):
             if stopped:
                 break
             d = region.project(clipped_direction(g), v, nrm)
@@ -262,6 +265,11 @@ class LangevinSampler(BaseEstimator):
             steps_run += 1
             if torch.all(h < 1e-12):
                 break
+            if (i + 1) % 25 == 0:
+                # converged: no chain gained more than 1e-13 of the scale in 25 steps
+                if float((q - q_check).max()) <= 1e-13 * q_scale:
+                    break
+                q_check = q.clone()
 
         # ---- dither: one perturbation of each chain's best state (see `dither`)
         values_t = best_q

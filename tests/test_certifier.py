@@ -1,0 +1,145 @@
+"""ROACertifier as a scikit-learn meta-estimator: params, clone, grids, seeds, errors."""
+
+import numpy as np
+import pandas as pd
+import pytest
+import torch
+from sklearn.base import clone
+from sklearn.model_selection import ParameterGrid
+
+from roacert import (
+    BisectionSearch,
+    BlockMaxima,
+    GEVTailEstimator,
+    LangevinSampler,
+    ROACertifier,
+)
+from roacert.exceptions import NotAnEquilibriumError, SystemShapeError
+from roacert.lyapunov import QuadraticLyapunov
+from roacert.systems import ODESystem
+
+FAST = dict(n_chains=256, n_steps=150, n_polish_steps=100)
+
+
+def _cert(**kw):
+    return ROACertifier(sampler=LangevinSampler(**FAST),
+                        search=BisectionSearch(rtol=0.05), **kw)
+
+
+@pytest.fixture(scope="module")
+def vdp_quad(vdp):
+    return vdp, QuadraticLyapunov.from_linearization(vdp)
+
+
+def test_nested_params_clone_and_set_params():
+    cert = _cert(random_state=0)
+    params = cert.get_params(deep=True)
+    for key in ("sampler__temperature", "sampler__n_chains", "search__rtol"):
+        assert key in params
+    cert.set_params(sampler__temperature=0.2, search__rtol=0.02)
+    assert cert.sampler.temperature == 0.2 and cert.search.rtol == 0.02
+    twin = clone(cert)
+    assert twin.sampler is not cert.sampler
+    assert twin.get_params(deep=True)["sampler__temperature"] == 0.2
+    full = ROACertifier(sampler=LangevinSampler(), block_maxima=BlockMaxima(),
+                        tail_estimator=GEVTailEstimator(), search=BisectionSearch())
+    assert "tail_estimator__confidence" in full.get_params(deep=True)
+    assert "block_maxima__block_size" in full.get_params(deep=True)
+
+
+def test_steps_are_cloned_not_mutated(vdp_quad):
+    system, V = vdp_quad
+    sampler = LangevinSampler(**FAST)
+    cert = ROACertifier(sampler=sampler, search=BisectionSearch(rtol=0.1),
+                        random_state=0).fit(system, V)
+    assert cert.sampler_ is not sampler
+    assert sampler.random_state is None  # the user's step is untouched
+
+
+def test_grid_over_sampler_temperature(vdp_quad):
+    system, V = vdp_quad
+    rows = []
+    for params in ParameterGrid({"sampler__temperature": [0.02, 0.1]}):
+        cert = clone(_cert(random_state=0)).set_params(**params).fit(system, V)
+        rows.append((params["sampler__temperature"], cert.certified_rho_))
+    assert len(rows) == 2
+    assert all(0.9 * 2.304478 <= rho <= 2.304478 for _, rho in rows)
+
+
+def test_same_seed_same_history_different_seed_different_samples(vdp_quad):
+    system, V = vdp_quad
+    a = _cert(random_state=3).fit(system, V)
+    b = _cert(random_state=3).fit(system, V)
+    c = _cert(random_state=4).fit(system, V)
+    assert isinstance(a.history_, pd.DataFrame) and len(a.history_) >= 3
+    pd.testing.assert_frame_equal(a.history_.drop(columns="time_s"),
+                                  b.history_.drop(columns="time_s"))
+    assert not a.history_["seed"].equals(c.history_["seed"])
+    ra = a.certify_level(system, V, 1.0, random_state=0)
+    rb = b.certify_level(system, V, 1.0, random_state=0)
+    rc = c.certify_level(system, V, 1.0, random_state=1)
+    assert ra.upper_bound == rb.upper_bound
+    assert ra.upper_bound != rc.upper_bound
+
+
+def test_certify_level_fields(vdp_quad):
+    system, V = vdp_quad
+    res = _cert(random_state=0).certify_level(system, V, 1.0)
+    assert res.status == "certified" and res.certified
+    assert np.isfinite(res.upper_bound) and res.upper_bound < 0
+    assert res.max_observed <= res.upper_bound
+    assert res.counterexample is None
+    rec = res.to_record()
+    assert rec["status"] == "certified" and rec["n_chains"] == FAST["n_chains"]
+
+
+def test_predict_and_score(vdp_quad):
+    system, V = vdp_quad
+    cert = _cert(random_state=0).fit(system, V)
+    rng = np.random.default_rng(0)
+    X = rng.uniform(-3, 3, size=(4000, 2))
+    inside = cert.predict(X)
+    P = V.P
+    vx = np.einsum("ni,ij,nj->n", X, P, X)
+    np.testing.assert_array_equal(inside, vx <= cert.certified_rho_)
+    y = system.in_roa(X)
+    kappa = cert.score(X, y)
+    # exact share of the linearization quadratic at its exact level: 0.4719
+    assert 0.40 < kappa <= 0.4719 + 0.03
+    with pytest.raises(ValueError):
+        cert.predict(X[:, :1])
+
+
+def test_bad_problems_raise_clear_errors():
+    V = QuadraticLyapunov(np.eye(2))
+    with pytest.raises(SystemShapeError):
+        _cert().fit(object(), V)
+    shifted = ODESystem(lambda x: -(x - 1.0), dim=2)
+    with pytest.raises(NotAnEquilibriumError):
+        _cert().fit(shifted, V)
+    wrong_shape = ODESystem(lambda x: -x[:, :1], dim=2)
+    with pytest.raises(SystemShapeError):
+        _cert().fit(wrong_shape, V)
+    with pytest.raises(ValueError):
+        ROACertifier(confidence=1.5).fit(ODESystem(lambda x: -x, dim=2), V)
+
+
+def test_unstable_system_is_never_certified():
+    # dx/dt = +x: every level has Vdot > 0, so every level is rejected.
+    system = ODESystem(lambda x: x, dim=2)
+    V = QuadraticLyapunov(np.eye(2))
+    cert = _cert(random_state=0,
+                 ).set_params(search=BisectionSearch(max_expansions=3)).fit(system, V)
+    assert cert.certified_rho_ == 0.0
+    assert (cert.history_.status == "rejected").all()
+
+
+def test_torch_system_dtype_follows_input():
+    def f(x):
+        return torch.stack([-x[:, 0] + x[:, 1] ** 2, -x[:, 1]], dim=-1)
+
+    system = ODESystem(f, dim=2)
+    V = QuadraticLyapunov(np.eye(2))
+    res = ROACertifier(sampler=LangevinSampler(dtype="float32", **FAST),
+                       random_state=0).certify_level(system, V, 0.1)
+    assert res.status == "certified", res.reason

@@ -1,0 +1,63 @@
+"""The whole pipeline against problems whose answer is known exactly."""
+
+import numpy as np
+import pytest
+import scipy.linalg
+
+from roacert import LangevinSampler, ROACertifier
+from roacert.ground_truth import linear_quadratic_case
+from roacert.lyapunov import PolynomialLyapunov, QuadraticLyapunov
+
+RHO_QUAD = 2.304478  # exact largest level of the linearization quadratic (reference data)
+
+
+@pytest.mark.parametrize("n", [2, 10, 50])
+@pytest.mark.parametrize("region", ["sublevel", "boundary"])
+def test_linear_bound_is_valid_and_tight(n, region):
+    case = linear_quadratic_case(n, random_state=n)
+    M, P = case.system.M, case.V.P
+    # the exact value, recomputed here from the pencil (not trusting ground_truth)
+    lam = scipy.linalg.eigh(M.T @ P + P @ M, P, eigvals_only=True)[-1]
+    rho = 1.7
+    exact = lam if region == "sublevel" else rho * lam
+    assert np.isclose(case.exact(region, rho), exact)
+    cert = ROACertifier(region=region, random_state=0)
+    res = cert.certify_level(case.system, case.V, rho)
+    assert res.status == "certified", res.reason
+    assert res.upper_bound >= exact
+    assert res.upper_bound <= exact + 0.05 * abs(exact)
+    assert res.max_observed <= exact + 1e-9 * abs(exact)
+    assert res.counterexample is None
+
+
+def test_vdp_linearization_quadratic(vdp):
+    V = QuadraticLyapunov.from_linearization(vdp)
+    np.testing.assert_allclose(V.P, [[1.5, -0.5], [-0.5, 1.0]], atol=1e-12)
+    cert = ROACertifier(confidence=0.99, random_state=0).fit(vdp, V)
+    assert 0.97 * RHO_QUAD <= cert.certified_rho_ <= RHO_QUAD
+    assert cert.certificate_.status == "certified"
+    # levels above the exact one are rejected by counterexamples, never certified
+    above = cert.history_[cert.history_.rho > RHO_QUAD]
+    assert len(above) and (above.status == "rejected").all()
+
+
+def test_vdp_sos_degree6(vdp, vdp_reference):
+    cand = next(c for c in vdp_reference["candidates"] if c["name"] == "sos_deg6")
+    V = PolynomialLyapunov.from_terms(cand["V_terms"], dim=2)
+    cert = ROACertifier(sampler=LangevinSampler(n_chains=512), random_state=0,
+                        ).fit(vdp, V)
+    assert 0.97 <= cert.certified_rho_ <= cand["grid_exact_rho"]
+
+
+def test_rejected_level_returns_a_true_counterexample(vdp):
+    import torch
+
+    from roacert.lyapunov import lie_derivative
+
+    V = QuadraticLyapunov.from_linearization(vdp)
+    res = ROACertifier(random_state=1).certify_level(vdp, V, 3.0)
+    assert res.status == "rejected"
+    x = torch.as_tensor(res.counterexample, dtype=torch.float64)[None, :]
+    v, vdot = lie_derivative(vdp, V, x)
+    assert 0 < float(v[0]) <= 3.0
+    assert float(vdot[0]) >= 0.0

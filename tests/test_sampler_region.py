@@ -1,0 +1,104 @@
+"""Sampler and region geometry against exact maxima."""
+
+import numpy as np
+import pytest
+import torch
+from sklearn.base import clone
+
+from roacert import LangevinSampler
+from roacert._region import Region, preconditioner
+from roacert.exceptions import UnboundedLevelSetError
+from roacert.ground_truth import linear_quadratic_case
+from roacert.lyapunov import QuadraticLyapunov
+from roacert.systems import ODESystem
+
+
+def _region(case, kind, rho=1.0, n=None):
+    n = case.system.dim
+    return Region(case.system, case.V, rho, kind=kind, transform=preconditioner(case.V, n),
+                  dtype=torch.float64, device="cpu")
+
+
+@pytest.mark.parametrize("kind", ["sublevel", "boundary"])
+def test_chains_reach_the_exact_maximum(kind):
+    case = linear_quadratic_case(20, random_state=1)
+    exact = case.exact(kind, 1.0)
+    s = LangevinSampler(n_chains=256, random_state=0).sample(_region(case, kind))
+    # polished chains sit on the maximum to ~1e-9 relative; no value exceeds it
+    assert abs(s.local_maxima.max() - exact) <= 1e-8 * abs(exact)
+    assert s.max_observed <= exact + 1e-12 * abs(exact)
+    # dithered results lie just below their local maxima
+    assert np.all(s.values <= s.local_maxima + 1e-12)
+    assert np.median(s.local_maxima - s.values) < 1e-4 * abs(exact)
+
+
+def test_naive_radial_rescale_would_stall_projection_does_not():
+    # Q = I makes the gradient of Vdot on {V = rho} radial-heavy; a rescale-only
+    # update stalls (STATISTICS.md section 7). Our tangent projection converges.
+    case = linear_quadratic_case(30, random_state=2)
+    V = QuadraticLyapunov.from_linearization(case.system)  # Q = I
+    from roacert.ground_truth import pencil_max
+    exact = pencil_max(case.system.M, V.P)
+    reg = Region(case.system, V, 1.0, kind="boundary", transform=preconditioner(V, 30),
+                 dtype=torch.float64, device="cpu")
+    s = LangevinSampler(n_chains=128, random_state=0).sample(reg)
+    assert abs(s.local_maxima.max() - exact) <= 1e-7 * abs(exact)
+
+
+def test_seeds_reproduce_and_differ():
+    case = linear_quadratic_case(5, random_state=3)
+    reg = _region(case, "sublevel")
+    a = LangevinSampler(n_chains=64, random_state=0).sample(reg)
+    b = LangevinSampler(n_chains=64, random_state=0).sample(reg)
+    c = LangevinSampler(n_chains=64, random_state=1).sample(reg)
+    np.testing.assert_array_equal(a.values, b.values)
+    assert not np.array_equal(a.values, c.values)
+    assert clone(LangevinSampler(temperature=0.3)).temperature == 0.3
+
+
+def test_states_stay_in_the_region():
+    case = linear_quadratic_case(8, random_state=4)
+    for kind in ("sublevel", "boundary"):
+        reg = _region(case, kind, rho=2.0)
+        s = LangevinSampler(n_chains=64, random_state=0).sample(reg)
+        x = torch.as_tensor(s.states)
+        v = case.V(x).numpy()
+        assert np.all(v <= 2.0 * (1 + 1e-9))
+        if kind == "boundary":
+            np.testing.assert_allclose(v, 2.0, rtol=1e-8)
+
+
+def test_counterexample_stops_and_is_exact():
+    system = ODESystem(lambda x: x, dim=3)  # unstable: Vdot > 0 everywhere
+    V = QuadraticLyapunov(np.eye(3))
+    reg = Region(system, V, 1.0, dtype=torch.float64, device="cpu")
+    s = LangevinSampler(n_chains=32, random_state=0).sample(reg)
+    assert s.counterexample is not None
+    x = s.counterexample
+    assert 0 < x @ x <= 1.0
+
+
+def test_unbounded_level_set_is_reported():
+    class Flat:
+        dim = 2
+
+        def __call__(self, x):  # V < 1 on the x2 axis: {V <= 2} is unbounded
+            return x[:, 0] ** 2 + x[:, 1] ** 2 / (1 + x[:, 1] ** 2)
+
+    system = ODESystem(lambda x: -x, dim=2)
+    reg = Region(system, Flat(), 2.0, dtype=torch.float64, device="cpu")
+    u = torch.tensor([[0.0, 1.0]], dtype=torch.float64)
+    with pytest.raises(UnboundedLevelSetError):
+        reg.radial_crossing(u)
+
+
+def test_retract_and_project():
+    case = linear_quadratic_case(4, random_state=5)
+    reg = _region(case, "boundary", rho=1.5)
+    g = torch.Generator().manual_seed(0)
+    y = reg.starts(16, g) * 1.3
+    yr = reg.retract(y)
+    np.testing.assert_allclose(case.V(reg.to_x(yr)).numpy(), 1.5, rtol=1e-10)
+    q, grad, v, nrm = reg.evaluate(yr)
+    d = reg.project(torch.randn(16, 4, generator=g, dtype=torch.float64), v, nrm)
+    np.testing.assert_allclose((d * nrm).sum(dim=1).numpy(), 0.0, atol=1e-12)
