@@ -172,11 +172,17 @@ class ROACertifier(BaseEstimator):
     rechecked in float64) proves that the level is *not* a valid Lyapunov
     sublevel set. What is statistical: a certificate says that an upper
     confidence bound of the supremum of the monitored quantity, computed from
-    independent chain results, is negative. It holds with the stated confidence
-    under three assumptions: the chain results are independent (they are by
-    construction), their maxima lie in the domain of attraction of a GEV law with
-    a finite endpoint (checked by a calibrated goodness-of-fit test), and the
-    chains reach the basin of the global maximum (not checkable; see the
+    independent chain results, is negative. Each chain contributes one value: its
+    polished best state after one small random perturbation (the sampler's
+    ``dither``), so the values follow a continuous law whose right endpoint is
+    the local maximum the chain reached. The default bound is the larger of an
+    order-statistic bound with the structural tail exponent ``(d + 1) / 2`` and,
+    when the goodness of fit passes, the GEV profile-likelihood bound. It holds
+    with the stated confidence under three assumptions: the chain results are
+    independent (they are by construction), their maxima lie in the domain of
+    attraction of a GEV law with a finite endpoint (tested by a calibrated
+    goodness-of-fit test, not proved; the bounds' calibration is asymptotic), and
+    the chains reach the basin of the global maximum (not checkable; see the
     coverage evidence in each result). A thin region where ``Vdot > 0`` that no
     chain visits is invisible to every statistic.
 

@@ -292,19 +292,23 @@ class Region:
         ta = target[active]
         va = v[active]
         s = torch.sqrt(ta / va.clamp(min=torch.finfo(self.dtype).tiny))
+        todo = torch.arange(ya.shape[0], device=ya.device)
         for _ in range(n_newton):
-            with torch.no_grad():
-                phi = self.V(self.to_x(ya * s[:, None])) - ta
-            if torch.max(torch.abs(phi) / ta) < 1e-13:
+            # one pass gives V and its gradient; converged rows leave the batch
+            yt, tt, st = ya[todo], ta[todo], s[todo]
+            vt, g = self._v_and_grad(yt * st[:, None])
+            phi = vt - tt
+            left = torch.abs(phi) / tt >= 1e-13
+            if not torch.any(left):
                 break
-            _, g = self._v_and_grad(ya * s[:, None])
-            dphi = (g * ya).sum(dim=1)
+            yt, tt, st, phi, g = yt[left], tt[left], st[left], phi[left], g[left]
+            todo = todo[left]
+            dphi = (g * yt).sum(dim=1)
             good = dphi > 0
             step = torch.where(good, phi / torch.where(good, dphi, torch.ones_like(dphi)),
                                torch.zeros_like(phi))
-            s_new = s - step
             # keep the scale positive and move at most a factor 2 per iteration
-            s = torch.clamp(s_new, min=0.5 * s, max=2.0 * s)
+            s[todo] = torch.clamp(st - step, min=0.5 * st, max=2.0 * st)
         y = y.clone()
         y[active] = ya * s[:, None]
         return y

@@ -6,6 +6,12 @@ Linear systems with quadratic candidates
     ``{V = rho}`` is ``rho * lambda_max(W, P)`` (largest eigenvalue of the
     symmetric-definite pencil) and the supremum of ``Vdot / V`` on
     ``{0 < V <= rho}`` is ``lambda_max(W, P)`` itself, for every ``rho``.
+
+Rotated separable cubic systems with ``V = |x|^2``
+    For :class:`~roacert.systems.SeparableCubic` the maximum of ``Vdot`` on
+    ``{V = rho}`` is ``2 max_i(b_i rho^2 - a_i rho)`` (at a coordinate vertex of the
+    rotated frame), the supremum of ``Vdot / V`` on ``{0 < V <= rho}`` is
+    ``2 max_i(b_i rho - a_i)``, and the exact largest level is ``min_i a_i / b_i``.
 """
 
 from __future__ import annotations
@@ -19,9 +25,16 @@ import scipy.linalg
 from sklearn.utils import check_random_state
 
 from roacert.lyapunov import QuadraticLyapunov
-from roacert.systems import LinearSystem
+from roacert.systems import LinearSystem, SeparableCubic
 
-__all__ = ["LinearQuadraticCase", "linear_quadratic_case", "pencil_max", "load_vdp_reference"]
+__all__ = [
+    "LinearQuadraticCase",
+    "linear_quadratic_case",
+    "SeparableCubicCase",
+    "separable_cubic_case",
+    "pencil_max",
+    "load_vdp_reference",
+]
 
 
 def pencil_max(M, P):
@@ -66,6 +79,43 @@ def linear_quadratic_case(n, random_state=None):
     Q = B @ B.T / n + 0.1 * np.eye(n)
     V = QuadraticLyapunov.from_linearization(system, Q=Q)
     return LinearQuadraticCase(system=system, V=V, ratio_max=pencil_max(system.M, V.P))
+
+
+@dataclass
+class SeparableCubicCase:
+    """A rotated separable cubic system, ``V = |x|^2`` and the exact answers.
+
+    Attributes
+    ----------
+    system : SeparableCubic
+    V : QuadraticLyapunov
+        ``V(x) = x^T x``.
+    rho_star : float
+        Exact largest certifiable level ``min_i a_i / b_i``.
+    """
+
+    system: SeparableCubic
+    V: QuadraticLyapunov
+    rho_star: float
+
+    def exact(self, region, rho):
+        """Exact supremum of the monitored quantity at level ``rho``."""
+        a, b = self.system.a, self.system.b
+        if region == "sublevel":
+            return float(2.0 * np.max(b * rho - a))
+        return float(2.0 * np.max(b * rho ** 2 - a * rho))
+
+
+def separable_cubic_case(n, random_state=None, **kwargs):
+    """Random :class:`~roacert.systems.SeparableCubic` of dimension ``n`` with ``V = |x|^2``.
+
+    Extra keyword arguments go to :meth:`SeparableCubic.random
+    <roacert.systems.SeparableCubic.random>`.
+    """
+    system = SeparableCubic.random(n, random_state=random_state, **kwargs)
+    V = QuadraticLyapunov(np.eye(n))
+    return SeparableCubicCase(system=system, V=V,
+                              rho_star=float(np.min(system.a / system.b)))
 
 
 def load_vdp_reference():

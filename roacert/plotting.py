@@ -98,6 +98,11 @@ def plot_bisection(history, ax=None):
                        label=f"{status}: max observed")
             ax.scatter(rows["rho"], ub, color=color, marker="^", label=f"{status}: bound")
     ax.axhline(0.0, color="k", lw=0.8)
+    vals = np.abs(history["max_observed"].to_numpy(dtype=float))
+    vals = vals[np.isfinite(vals) & (vals > 0)]
+    if vals.size and vals.max() > 100 * np.median(vals):
+        # values span decades (counterexamples far above zero): symmetric log axis
+        ax.set_yscale("symlog", linthresh=float(np.median(vals)))
     ax.set_xlabel(r"level $\rho$")
     ax.set_ylabel("monitored quantity")
     ax.legend(fontsize=7)

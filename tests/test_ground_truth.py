@@ -61,3 +61,41 @@ def test_rejected_level_returns_a_true_counterexample(vdp):
     v, vdot = lie_derivative(vdp, V, x)
     assert 0 < float(v[0]) <= 3.0
     assert float(vdot[0]) >= 0.0
+
+
+def test_separable_cubic_exact_values():
+    import torch
+
+    from roacert.ground_truth import separable_cubic_case
+    from roacert.lyapunov import lie_derivative
+
+    case = separable_cubic_case(6, random_state=3)
+    a, b, U = case.system.a, case.system.b, case.system.U
+    rho = 0.8 * case.rho_star
+    # the maximising vertex y = sqrt(rho) e_i attains the stated boundary maximum
+    i = int(np.argmax(b * rho ** 2 - a * rho))
+    x = torch.as_tensor(np.sqrt(rho) * U[:, i])[None, :]
+    v, vdot = lie_derivative(case.system, case.V, x)
+    assert np.isclose(float(vdot[0]), case.exact("boundary", rho), rtol=1e-12)
+    # no random state on the sphere exceeds it
+    rng = np.random.default_rng(0)
+    z = rng.standard_normal((20000, 6))
+    z *= np.sqrt(rho) / np.linalg.norm(z, axis=1, keepdims=True)
+    _, vd = lie_derivative(case.system, case.V, torch.as_tensor(z))
+    assert float(vd.max()) <= case.exact("boundary", rho) + 1e-12
+
+
+@pytest.mark.parametrize("region", ["sublevel", "boundary"])
+def test_separable_cubic_bound_is_valid_and_tight(region):
+    from roacert.ground_truth import separable_cubic_case
+
+    case = separable_cubic_case(10, random_state=1)
+    rho = 0.9 * case.rho_star
+    exact = case.exact(region, rho)
+    res = ROACertifier(region=region, random_state=0).certify_level(case.system, case.V, rho)
+    assert res.status == "certified", res.reason
+    assert exact <= res.upper_bound <= exact + 0.05 * abs(exact)
+    # above the exact level the sampler finds a counterexample
+    res = ROACertifier(region=region, random_state=0).certify_level(
+        case.system, case.V, 1.1 * case.rho_star)
+    assert res.status == "rejected"

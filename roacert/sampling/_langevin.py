@@ -85,7 +85,8 @@ class LangevinSampler(BaseEstimator):
         Largest number of greedy ascent steps after the Langevin phase, with a
         per-chain step that grows on success and halves on failure (monotone,
         scale free). Stops early once no chain gains more than ``1e-13`` of the
-        monitored quantity's scale in 25 steps.
+        monitored quantity's scale in 25 steps among the chains in the top decile
+        (those the tail bound reads).
     grad_clip : float, default=10.0
         Largest norm of a chain's normalised gradient.
     reseed_every : int or None, default=None
@@ -266,8 +267,10 @@ class LangevinSampler(BaseEstimator):
             if torch.all(h < 1e-12):
                 break
             if (i + 1) % 25 == 0:
-                # converged: no chain gained more than 1e-13 of the scale in 25 steps
-                if float((q - q_check).max()) <= 1e-13 * q_scale:
+                # converged: no chain of the top decile (the ones the tail bound
+                # reads) gained more than 1e-13 of the scale in the last 25 steps
+                top = q >= torch.quantile(q, 0.9)
+                if float((q - q_check)[top].max()) <= 1e-13 * q_scale:
                     break
                 q_check = q.clone()
 

@@ -8,12 +8,14 @@ and device, built from differentiable torch operations.
 from roacert.systems._base import ODESystem
 from roacert.systems._checks import check_equilibrium, check_hurwitz, jacobian_at_origin
 from roacert.systems._linear import LinearSystem
+from roacert.systems._separable import SeparableCubic
 from roacert.systems._vanderpol import VanDerPol
 
 __all__ = [
     "ODESystem",
     "VanDerPol",
     "LinearSystem",
+    "SeparableCubic",
     "jacobian_at_origin",
     "check_equilibrium",
     "check_hurwitz",
