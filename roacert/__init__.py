@@ -13,6 +13,7 @@ The main entry point is :class:`ROACertifier`::
 """
 
 from roacert._certifier import LevelResult, ROACertifier
+from roacert._record import fingerprint, load_certificate
 from roacert._version import __version__
 from roacert.sampling import LangevinSampler
 from roacert.search import BisectionSearch
@@ -25,5 +26,7 @@ __all__ = [
     "BlockMaxima",
     "GEVTailEstimator",
     "BisectionSearch",
+    "load_certificate",
+    "fingerprint",
     "__version__",
 ]

@@ -20,15 +20,34 @@ from sklearn.utils._param_validation import HasMethods, Interval, StrOptions
 from sklearn.utils.validation import check_is_fitted
 
 from roacert._region import REGION_KINDS, Region, preconditioner, resolve_dtype
-from roacert.exceptions import NotAnEquilibriumError, NotPositiveDefiniteError, SystemShapeError
+from roacert.exceptions import (
+    NonFiniteValueError,
+    NotAnEquilibriumError,
+    NotPositiveDefiniteError,
+    SystemShapeError,
+)
 from roacert.sampling import LangevinSampler
 from roacert.sampling._evidence import coverage_evidence
 from roacert.search import BisectionSearch
+from roacert.systems._checks import check_hurwitz, jacobian_at_origin
 from roacert.tail import BlockMaxima, GEVTailEstimator
 
 __all__ = ["ROACertifier", "LevelResult", "STATUSES"]
 
 STATUSES = ("certified", "rejected", "inconclusive")
+
+_TAIL_COLUMNS = ("shape", "loc", "scale", "endpoint", "bound_profile",
+                 "bound_order_statistic", "gof_pvalue", "n_blocks")
+_EVIDENCE_COLUMNS = ("n_chains", "n_distinct_maxima", "top_hits", "unseen_mass",
+                     "xi_theory", "warning")
+
+
+def _is_scalar(value):
+    return value is None or isinstance(value, (bool, str, Integral, Real, np.generic))
+
+
+class _TimeBudgetExceeded(Exception):
+    """Raised inside the search when ``max_time`` is spent (never escapes ``fit``)."""
 
 
 @dataclass
@@ -90,22 +109,38 @@ class LevelResult:
         return self.status == "certified"
 
     def to_record(self):
-        """Flat dict for one row of :attr:`ROACertifier.history_`."""
+        """Flat dict for one row of :attr:`ROACertifier.history_`.
+
+        Holds the level, status, reason, bound, the largest observed value, and
+        every scalar entry of ``tail`` and ``evidence`` (evidence keys that clash
+        with tail keys get an ``evidence_`` prefix).
+        """
         row = {
             "rho": self.rho, "stage": self.stage, "status": self.status,
             "reason": self.reason, "upper_bound": self.upper_bound,
             "max_observed": self.max_observed, "confidence": self.confidence,
             "has_counterexample": self.counterexample is not None,
         }
-        for key in ("shape", "loc", "scale", "endpoint", "bound_profile",
-                    "bound_order_statistic", "gof_pvalue", "n_blocks"):
+        for key in _TAIL_COLUMNS:
             row[key] = self.tail.get(key, np.nan)
-        for key in ("n_chains", "n_distinct_maxima", "top_hits", "unseen_mass",
-                    "xi_theory", "warning"):
+        for key, value in self.tail.items():
+            if key not in row and _is_scalar(value):
+                row[key] = value
+        for key in _EVIDENCE_COLUMNS:
             row[key] = self.evidence.get(key, np.nan)
+        for key, value in self.evidence.items():
+            if key not in _EVIDENCE_COLUMNS and _is_scalar(value):
+                row[key if key not in row else f"evidence_{key}"] = value
         row["seed"] = self.seed
         row["time_s"] = self.time_s
         return row
+
+    def to_dict(self):
+        """All fields as JSON-serialisable Python values."""
+        from roacert._record import to_jsonable
+
+        out = {name: getattr(self, name) for name in self.__dataclass_fields__}
+        return to_jsonable(out)
 
 
 class ROACertifier(BaseEstimator):
@@ -143,11 +178,20 @@ class ROACertifier(BaseEstimator):
         Re-certify the level found by the search with fresh, independent chains
         and report that test. The level was chosen by looking at the data of the
         search; the confirmation's error probability is that of one test.
+    max_time : float or None, default=None
+        Wall-time budget of :meth:`fit` in seconds. It is checked before each
+        level after the first starts (a level in progress is finished); when it is spent the
+        search stops and ``certified_rho_`` is the largest level certified so far
+        (``stopped_reason_`` says so, and ``confirmed_`` is False when the
+        confirmation run did not take place). ``None`` means no budget.
     random_state : int, RandomState instance or None, default=None
         Seeds every level (the sampler's torch generator and the tail
-        estimator's bootstrap) through child seeds.
+        estimator's bootstrap) through child seeds. Use an int to make
+        :meth:`to_dict` records reproducible.
     verbose : int, default=0
-        Print one line per level when positive.
+        Print one progress line per level (level, stage, status, bound, largest
+        observed value, level time and elapsed time) when positive; silent by
+        default.
 
     Attributes
     ----------
@@ -156,6 +200,13 @@ class ROACertifier(BaseEstimator):
     certificate_ : LevelResult or None
         The result that certifies ``certified_rho_`` (the confirmation run when
         ``confirm=True``).
+    confirmed_ : bool
+        Whether ``certified_rho_`` passed the fresh confirmation run (always
+        False when ``confirm=False`` or when ``max_time`` stopped the search
+        first).
+    stopped_reason_ : str
+        Why the search ended: ``"converged"`` (bracket within ``rtol``, or the
+        search's own end) or a sentence naming the spent ``max_time``.
     history_ : pandas.DataFrame
         One row per level tried, in order.
     results_ : list of LevelResult
@@ -204,13 +255,14 @@ class ROACertifier(BaseEstimator):
         "confidence": [Interval(Real, 0, 1, closed="neither"), None],
         "region": [StrOptions(set(REGION_KINDS))],
         "confirm": ["boolean"],
+        "max_time": [Interval(Real, 0, None, closed="neither"), None],
         "random_state": ["random_state"],
         "verbose": [Interval(Integral, 0, None, closed="left"), "boolean"],
     }
 
     def __init__(self, *, sampler=None, block_maxima=None, tail_estimator=None, search=None,
-                 confidence=None, region="sublevel", confirm=True, random_state=None,
-                 verbose=0):
+                 confidence=None, region="sublevel", confirm=True, max_time=None,
+                 random_state=None, verbose=0):
         self.sampler = sampler
         self.block_maxima = block_maxima
         self.tail_estimator = tail_estimator
@@ -218,6 +270,7 @@ class ROACertifier(BaseEstimator):
         self.confidence = confidence
         self.region = region
         self.confirm = confirm
+        self.max_time = max_time
         self.random_state = random_state
         self.verbose = verbose
 
@@ -270,6 +323,16 @@ class ROACertifier(BaseEstimator):
             raise NotPositiveDefiniteError(
                 f"V(0) = {v0:.3g}; a Lyapunov candidate must vanish at the origin."
             )
+        vp = vp.detach().double().cpu().numpy()
+        if not np.all(np.isfinite(vp)):
+            raise NonFiniteValueError(f"V returned {vp} at the probe states {probe.tolist()}.")
+        if np.any(vp <= 0):
+            bad = probe[int(np.argmin(vp))].tolist()
+            raise NotPositiveDefiniteError(
+                f"V(x) = {vp.min():.3g} <= 0 at x = {bad} != 0: a Lyapunov candidate must be "
+                "positive away from the origin.")
+        # an unstable or marginal linearization leaves nothing to certify
+        check_hurwitz(jacobian_at_origin(system))
         return dim
 
     # ------------------------------------------------------------------ one level
@@ -379,28 +442,60 @@ class ROACertifier(BaseEstimator):
         self.sampler_, self.block_maxima_, self.tail_estimator_, self.search_ = steps
         self.n_features_in_ = dim
         self._V = V
+        self._identity = _identities(system, V)
+        deadline = None if self.max_time is None else t_start + float(self.max_time)
 
         def certify(rho, stage):
+            if deadline is not None and self.results_ and time.perf_counter() >= deadline:
+                raise _TimeBudgetExceeded
             seed = rng.randint(np.iinfo(np.int32).max)
             res = self._certify(system, V, rho, steps, transform, seed, stage)
             self.results_.append(res)
             if self.verbose:
-                print(f"[roacert] rho={rho:<12.6g} {stage:<10} {res.status:<13} "
-                      f"bound={res.upper_bound:<11.4g} max={res.max_observed:<11.4g} "
-                      f"({res.time_s:.1f}s) {res.reason if not res.certified else ''}")
+                print(f"[roacert] {len(self.results_):>3} rho={rho:<11.6g} {stage:<10} "
+                      f"{res.status:<13} bound={res.upper_bound:<11.4g} "
+                      f"max={res.max_observed:<11.4g} {res.time_s:6.1f}s "
+                      f"(elapsed {time.perf_counter() - t_start:.1f}s)"
+                      f"{'' if res.certified else ' ' + res.reason}", flush=True)
             return res.certified
 
+        self.confirmed_ = False
+        self.stopped_reason_ = "converged"
         try:
-            rho = self.search_.run(certify)
-            certificate = self._last_certified(rho)
-            if self.confirm and rho > 0:
-                rho, certificate = self._confirm(certify, rho)
+            try:
+                rho = self.search_.run(certify)
+            except _TimeBudgetExceeded:
+                rho = self._best_certified()
+                self.stopped_reason_ = (
+                    f"max_time={self.max_time:g} s spent after {len(self.results_)} levels: "
+                    "the search stopped early; the level is the largest certified so far "
+                    "and was not confirmed by a fresh run")
+                certificate = self._last_certified(rho)
+            else:
+                certificate = self._last_certified(rho)
+                if self.confirm and rho > 0:
+                    try:
+                        rho, certificate = self._confirm(certify, rho)
+                        self.confirmed_ = certificate is not None
+                    except _TimeBudgetExceeded:
+                        self.stopped_reason_ = (
+                            f"max_time={self.max_time:g} s spent before the confirmation "
+                            "run: the level was certified once by the search and not "
+                            "confirmed by a fresh run")
         finally:
+            # also on KeyboardInterrupt or an error: keep every level finished so far
             self.history_ = pd.DataFrame([r.to_record() for r in self.results_])
+            self.fit_time_ = time.perf_counter() - t_start
         self.certified_rho_ = float(rho)
         self.certificate_ = certificate
-        self.fit_time_ = time.perf_counter() - t_start
         return self
+
+    def _best_certified(self):
+        # largest certified level below every level refuted by a counterexample
+        refuted = min((r.rho for r in self.results_ if r.status == "rejected"),
+                      default=np.inf)
+        levels = [r.rho for r in self.results_ if r.certified and r.rho < refuted]
+        return max(levels) if levels else 0.0
 
     def _last_certified(self, rho):
         for res in reversed(self.results_):
@@ -487,6 +582,110 @@ class ROACertifier(BaseEstimator):
         if not np.any(y):
             raise ValueError("y marks no state as inside the region of attraction")
         return float(np.sum(inside & y) / np.sum(y))
+
+    # ------------------------------------------------------------------ records
+    def to_dict(self):
+        """The certificate as an audit record (JSON-serialisable dict).
+
+        Returns
+        -------
+        record : dict
+            ``kind`` and ``format`` (layout version); ``certified_rho``,
+            ``confidence``, ``region``, ``confirmed``, ``stopped_reason``;
+            ``certificate`` (the certifying :class:`LevelResult`, all fields:
+            tail statistics, bound method, coverage evidence, seed); ``history``
+            (every level tried, in order, all fields); ``params`` (class and
+            parameters of the certifier and of every step, for
+            :meth:`from_record`); ``system`` and ``candidate`` (class, ``repr``
+            and SHA-256 fingerprint of their parameters); ``environment``
+            (versions of roacert, torch, numpy, scipy, scikit-learn, platform,
+            device); ``fit_time_s``.
+
+        Notes
+        -----
+        Re-running ``ROACertifier.from_record(record).fit(system, V)`` with the
+        same system, candidate and an integer ``random_state`` reproduces the
+        history bit for bit on the same machine and library versions;
+        across machines, floating-point reductions may differ in the last bits
+        and chains may then take other paths (the statuses and bounds agree
+        to the sampling error, not bit for bit).
+        """
+        check_is_fitted(self, "certified_rho_")
+        from roacert._record import RECORD_FORMAT, environment, params_to_record
+
+        cr = self.certificate_
+        return {
+            "kind": "roacert.certificate",
+            "format": RECORD_FORMAT,
+            "certified_rho": float(self.certified_rho_),
+            "confidence": cr.confidence if cr is not None else self.tail_estimator_.confidence,
+            "region": self.region,
+            "confirmed": bool(self.confirmed_),
+            "stopped_reason": self.stopped_reason_,
+            "certificate": cr.to_dict() if cr is not None else None,
+            "history": [r.to_dict() for r in self.results_],
+            "params": params_to_record(self),
+            "system": self._identity["system"],
+            "candidate": self._identity["candidate"],
+            "environment": environment(_device_of(self.sampler_)),
+            "fit_time_s": float(self.fit_time_),
+        }
+
+    def to_json(self, path=None, indent=1):
+        """The record of :meth:`to_dict` as JSON text, written to ``path`` if given.
+
+        Parameters
+        ----------
+        path : str or path-like or None, default=None
+            File to write.
+        indent : int, default=1
+
+        Returns
+        -------
+        text : str
+        """
+        import json
+
+        text = json.dumps(self.to_dict(), indent=indent)
+        if path is not None:
+            with open(path, "w", encoding="utf-8") as fh:
+                fh.write(text)
+        return text
+
+    @classmethod
+    def from_record(cls, record):
+        """Unfitted certifier with the parameters stored in a record.
+
+        Parameters
+        ----------
+        record : dict or str or path-like
+            Output of :meth:`to_dict`, or JSON text / a file from :meth:`to_json`.
+
+        Returns
+        -------
+        certifier : ROACertifier
+            Fit it on the same system and candidate to reproduce the record
+            (compare their fingerprints with :func:`roacert.fingerprint`).
+        """
+        from roacert._record import load_certificate, params_from_record
+
+        if not isinstance(record, dict):
+            record = load_certificate(record)
+        est = params_from_record(record["params"])
+        if not isinstance(est, cls):
+            raise ValueError(f"the record holds a {type(est).__name__}, not a {cls.__name__}")
+        return est
+
+
+def _identities(system, V):
+    from roacert._record import describe
+
+    try:
+        return {"system": describe(system), "candidate": describe(V)}
+    except Exception as exc:  # identity is for audits; never block a fit on it
+        msg = f"fingerprint failed: {type(exc).__name__}: {exc}"
+        return {"system": {"repr": repr(system), "fingerprint": None, "error": msg},
+                "candidate": {"repr": repr(V), "fingerprint": None, "error": msg}}
 
 
 class _DimOnly:

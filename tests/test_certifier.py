@@ -124,12 +124,26 @@ def test_bad_problems_raise_clear_errors():
         ROACertifier(confidence=1.5).fit(ODESystem(lambda x: -x, dim=2), V)
 
 
-def test_unstable_system_is_never_certified():
-    # dx/dt = +x: every level has Vdot > 0, so every level is rejected.
+def test_unstable_system_is_refused_with_a_reason():
+    # dx/dt = +x: the origin is unstable, there is no region of attraction to certify.
+    from roacert.exceptions import NotLocallyStableError
+
     system = ODESystem(lambda x: x, dim=2)
     V = QuadraticLyapunov(np.eye(2))
-    cert = _cert(random_state=0,
-                 ).set_params(search=BisectionSearch(max_expansions=3)).fit(system, V)
+    with pytest.raises(NotLocallyStableError, match="not Hurwitz"):
+        _cert(random_state=0).fit(system, V)
+
+
+def test_wrong_candidate_is_never_certified():
+    # stable linear system, but V = x^T P x with P not a Lyapunov matrix of it:
+    # Vdot > 0 somewhere at every level, so every level is rejected.
+    M = np.array([[-0.1, 5.0], [0.0, -0.1]])
+    from roacert.systems import LinearSystem
+
+    system = LinearSystem(M)
+    V = QuadraticLyapunov(np.eye(2))
+    cert = _cert(random_state=0).set_params(
+        search=BisectionSearch(max_expansions=3)).fit(system, V)
     assert cert.certified_rho_ == 0.0
     assert (cert.history_.status == "rejected").all()
 
