@@ -1,103 +1,359 @@
 """The ``roacert`` command line.
 
-``roacert demo`` certifies the reversed Van der Pol oscillator with the quadratic
-candidate of its linearization, prints the result and saves a figure.
+Three commands:
+
+``roacert demo``
+    Certifies the reversed Van der Pol oscillator with the quadratic candidate of
+    its linearization, prints the result and saves a figure (the README's main job).
+``roacert certify SPEC``
+    Certifies the system and candidate defined in the Python file ``SPEC``: it must
+    define ``system`` (a callable with an int attribute ``dim``) and ``V``; it may
+    define ``rho_low`` and ``rho_high`` (the search bracket) and ``certifier`` (a
+    :class:`~roacert.ROACertifier` whose parameters the options then override).
+``roacert benchmark {vdp,scalability,coverage}``
+    Runs ``benchmarks/vdp_tightness.py``, ``scalability.py`` or ``coverage.py`` of a
+    source checkout; arguments after the name are passed to the script.
+
+Progress lines go to standard error; with ``--json`` standard output holds only
+the JSON audit record of the certificate.
 
 Exit codes: 0 when a positive level was certified, 1 when none was, 2 on a usage
-or input error.
+or input error (for ``benchmark``: the script's own exit code, 2 when it is missing).
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
+import runpy
+import subprocess
 import sys
-import time
+from pathlib import Path
 
-__all__ = ["main"]
+__all__ = ["main", "build_parser"]
+
+EXIT_CERTIFIED, EXIT_NOT_CERTIFIED, EXIT_ERROR = 0, 1, 2
+
+BENCHMARKS = {
+    "vdp": "vdp_tightness.py",
+    "scalability": "scalability.py",
+    "coverage": "coverage.py",
+}
+
+_VDP_EXACT_RHO = 2.304478  # exact largest level of the linearization quadratic (mu = 1)
 
 
-def _demo(args):
+class CLIError(Exception):
+    """A usage or input error: printed as one line, exit code 2."""
+
+
+# ----------------------------------------------------------------------------- helpers
+def _build_certifier(args, base=None, rho_low=None, rho_high=None):
+    """A certifier from a spec's own (or the default) and the command-line options."""
+    from sklearn.base import clone
+
+    from roacert import BisectionSearch, LangevinSampler, ROACertifier
+
+    cert = clone(base) if base is not None else ROACertifier()
+    params = {"random_state": args.seed, "verbose": 0 if args.quiet else 1}
+    if args.confidence is not None:
+        params["confidence"] = args.confidence
+    if args.max_time is not None:
+        params["max_time"] = args.max_time
+    if "max_time" in params and "max_time" not in cert.get_params():
+        raise CLIError("--max-time needs a roacert with ROACertifier(max_time=...)")
+    sampler = cert.get_params()["sampler"]
+    sampler = clone(sampler) if sampler is not None else LangevinSampler()
+    if args.device is not None:
+        sampler.set_params(device=args.device)
+    if args.chains is not None:
+        sampler.set_params(n_chains=args.chains)
+    params["sampler"] = sampler
+    if rho_low is not None or rho_high is not None:
+        search = cert.get_params()["search"]
+        search = clone(search) if search is not None else BisectionSearch()
+        search.set_params(rho_low=rho_low, rho_high=rho_high)
+        params["search"] = search
+    return cert.set_params(**params)
+
+
+def _check_device(device):
+    if device is None:
+        return
+    import torch
+
+    try:
+        dev = torch.device(device)
+    except (RuntimeError, TypeError) as exc:
+        raise CLIError(f"--device {device!r} is not a torch device ({exc})") from None
+    if dev.type == "cuda" and not torch.cuda.is_available():
+        raise CLIError(f"--device {device!r}: CUDA is not available on this machine")
+
+
+def _fit(cert, system, V):
+    """Fit with the progress lines on standard error (stdout stays clean for --json)."""
+    with contextlib.redirect_stdout(sys.stderr):
+        return cert.fit(system, V)
+
+
+def _record(cert):
+    """The audit record of a fitted certifier (``to_dict``), or a short summary."""
+    if hasattr(cert, "to_dict"):
+        return cert.to_dict()
+    cr = cert.certificate_
+    return {"certified_rho": cert.certified_rho_,
+            "confidence": cr.confidence if cr is not None else None,
+            "upper_bound": cr.upper_bound if cr is not None else None,
+            "levels_tried": len(cert.results_), "fit_time_s": cert.fit_time_}
+
+
+def _write_record(cert, path):
+    text = json.dumps(_record(cert), indent=1)
+    with open(path, "w", encoding="utf-8") as fh:
+        fh.write(text)
+    return path
+
+
+def _summary_lines(cert, exact=None):
+    rho = cert.certified_rho_
+    cr = cert.certificate_
+    lines = []
+    if rho > 0:
+        tail = f" (exact largest level {exact:g}, {rho / exact:.1%} of it)" if exact else ""
+        lines.append(f"certified level rho = {rho:.6g}{tail}")
+        if cr is not None:
+            lines.append(f"upper {cr.confidence:g}-confidence bound of the monitored "
+                         f"supremum: {cr.upper_bound:.5g} < 0 ({cr.tail.get('bound_method')})")
+    else:
+        lines.append("no level certified")
+        last = cert.results_[-1] if cert.results_ else None
+        if last is not None:
+            lines.append(f"last level tried: rho = {last.rho:.6g}, {last.status}: {last.reason}")
+    stopped = getattr(cert, "stopped_reason_", "converged")
+    if stopped != "converged":
+        lines.append(f"stopped early: {stopped}")
+    lines.append(f"{len(cert.results_)} levels tried in {cert.fit_time_:.1f} s")
+    return lines
+
+
+def _figure_2d(cert, V, path, title, roa_boundary=None):
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from roacert import ROACertifier
+    from roacert.plotting import plot_bisection, plot_certified_region
+
+    fig, (ax0, ax1) = plt.subplots(1, 2, figsize=(11, 5))
+    kw = {}
+    if roa_boundary is not None:
+        lo, hi = roa_boundary.min(axis=0), roa_boundary.max(axis=0)
+        pad = 0.15 * (hi - lo)
+        kw = {"xlim": (lo[0] - pad[0], hi[0] + pad[0]), "ylim": (lo[1] - pad[1], hi[1] + pad[1])}
+    plot_certified_region(cert, ax0, roa_boundary=roa_boundary, **kw)
+    ax0.legend(loc="lower right", fontsize=8)
+    ax0.set_title(title, fontsize=10)
+    plot_bisection(cert, ax1)
+    ax1.set_title("levels tried", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def _finish(cert, args, record_path, fig_path, exact=None):
+    if args.json:
+        print(json.dumps(_record(cert), indent=1))
+    else:
+        for line in _summary_lines(cert, exact):
+            print(line)
+        if fig_path:
+            print(f"figure: {fig_path}")
+        print(f"certificate record: {record_path}")
+    return EXIT_CERTIFIED if cert.certified_rho_ > 0 else EXIT_NOT_CERTIFIED
+
+
+def _out_dir(path):
+    try:
+        os.makedirs(path, exist_ok=True)
+    except OSError as exc:
+        raise CLIError(f"--out {path!r}: cannot create the folder ({exc})") from None
+    return path
+
+
+# ----------------------------------------------------------------------------- commands
+def _demo(args):
     from roacert.lyapunov import QuadraticLyapunov
-    from roacert.plotting import plot_level_set_2d
     from roacert.systems import VanDerPol
 
+    _check_device(args.device)
+    out = _out_dir(args.out)
     system = VanDerPol()
     V = QuadraticLyapunov.from_linearization(system)
-    t0 = time.perf_counter()
-    cert = ROACertifier(confidence=args.confidence, random_state=args.seed,
-                        verbose=0 if args.json else 1).fit(system, V)
-    elapsed = time.perf_counter() - t0
-    os.makedirs(args.out, exist_ok=True)
-    fig_path = os.path.join(args.out, "roacert_demo_vdp.png")
-    cycle = system.limit_cycle()
-    ax = plot_level_set_2d(V, cert.certified_rho_, roa_boundary=cycle,
-                           label=f"certified V <= {cert.certified_rho_:.4g}")
-    rejected = [r.counterexample for r in cert.results_ if r.counterexample is not None]
-    if rejected:
-        ax.plot(*rejected[0], "x", color="tab:red", ms=9, mew=2,
-                label="counterexample (first rejected level)")
-    ax.legend(loc="lower right", fontsize=8)
-    ax.set_title("Reversed Van der Pol: certified sublevel set")
-    ax.figure.savefig(fig_path, dpi=120, bbox_inches="tight")
-    plt.close(ax.figure)
-    cr = cert.certificate_
-    summary = {
-        "system": "reversed Van der Pol (mu=1)",
-        "candidate": "quadratic from the linearization (A^T P + P A = -I)",
-        "certified_rho": cert.certified_rho_,
-        "exact_rho": 2.304478,
-        "confidence": cr.confidence if cr else args.confidence,
-        "upper_bound": cr.upper_bound if cr else None,
-        "levels_tried": len(cert.results_),
-        "wall_time_s": round(elapsed, 2),
-        "figure": fig_path,
-    }
-    if args.json:
-        print(json.dumps(summary, indent=1))
-    else:
-        print()
-        print(f"certified level rho = {cert.certified_rho_:.6g} "
-              f"(exact largest level 2.304478, {cert.certified_rho_ / 2.304478:.1%} of it)")
-        if cr is not None:
-            print(f"upper {cr.confidence:g}-confidence bound of sup Vdot/V: "
-                  f"{cr.upper_bound:.5g} < 0")
-        print(f"{len(cert.results_)} levels tried in {elapsed:.1f} s; figure: {fig_path}")
-    return 0 if cert.certified_rho_ > 0 else 1
+    cert = _fit(_build_certifier(args), system, V)
+    record_path = _write_record(cert, os.path.join(out, "roacert_demo_vdp.json"))
+    fig_path = _figure_2d(cert, V, os.path.join(out, "roacert_demo_vdp.png"),
+                          "Reversed Van der Pol: certified sublevel set",
+                          roa_boundary=system.limit_cycle())
+    return _finish(cert, args, record_path, fig_path, exact=_VDP_EXACT_RHO)
+
+
+def _load_spec(path):
+    p = Path(path)
+    if not p.is_file():
+        raise CLIError(f"SPEC {path!r} is not a file")
+    try:
+        ns = runpy.run_path(str(p), run_name="__roacert_spec__")
+    except SystemExit as exc:
+        raise CLIError(f"SPEC {path!r} called sys.exit({exc.code!r})") from None
+    except Exception as exc:
+        raise CLIError(f"SPEC {path!r} failed to run: {type(exc).__name__}: {exc}") from None
+    missing = [name for name in ("system", "V") if name not in ns]
+    if missing:
+        raise CLIError(f"SPEC {path!r} must define `system` and `V`; missing: "
+                       f"{', '.join(missing)}")
+    if not callable(ns["system"]) or not callable(ns["V"]):
+        raise CLIError(f"SPEC {path!r}: `system` and `V` must be callables")
+    for name in ("rho_low", "rho_high"):
+        value = ns.get(name)
+        if value is not None and not (isinstance(value, (int, float)) and value > 0):
+            raise CLIError(f"SPEC {path!r}: `{name}` must be a positive number, got {value!r}")
+    base = ns.get("certifier")
+    if base is not None and not hasattr(base, "fit"):
+        raise CLIError(f"SPEC {path!r}: `certifier` must be a ROACertifier")
+    return ns
+
+
+def _certify(args):
+    _check_device(args.device)
+    ns = _load_spec(args.spec)
+    cert = _build_certifier(args, ns.get("certifier"), ns.get("rho_low"), ns.get("rho_high"))
+    out = _out_dir(args.out)
+    stem = Path(args.spec).stem
+    cert = _fit(cert, ns["system"], ns["V"])
+    record_path = _write_record(cert, os.path.join(out, f"{stem}_certificate.json"))
+    fig_path = None
+    if getattr(ns["system"], "dim", None) == 2 and not args.no_figure:
+        fig_path = _figure_2d(cert, ns["V"], os.path.join(out, f"{stem}_roacert.png"),
+                              f"{stem}: certified sublevel set")
+    return _finish(cert, args, record_path, fig_path)
+
+
+def _find_benchmarks():
+    import roacert
+
+    here = Path(roacert.__file__).resolve().parent.parent / "benchmarks"
+    return here if here.is_dir() else None
+
+
+def _benchmark(args):
+    folder = _find_benchmarks()
+    script = BENCHMARKS[args.name]
+    if folder is None or not (folder / script).is_file():
+        where = folder if folder is not None else "a source checkout"
+        raise CLIError(
+            f"benchmark {args.name!r} needs benchmarks/{script} from a source checkout of "
+            f"roacert (looked in {where}); clone the repository and install it with "
+            "`pip install -e .`")
+    cmd = [sys.executable, str(folder / script), *args.script_args]
+    print(f"[roacert] running {' '.join(cmd)}", file=sys.stderr, flush=True)
+    return subprocess.call(cmd, cwd=str(folder.parent))
+
+
+# ----------------------------------------------------------------------------- parser
+def _common(p, *, out_help):
+    p.add_argument("--confidence", type=float, default=None,
+                   help="confidence of each level's upper bound (default 0.99)")
+    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--device", default=None, help='torch device of the chains, e.g. "cuda"')
+    p.add_argument("--max-time", type=float, default=None, dest="max_time",
+                   help="wall-time budget in seconds; the best level so far is reported")
+    p.add_argument("--chains", type=int, default=None,
+                   help="number of Langevin chains (default 1024)")
+    p.add_argument("--out", default=".", help=out_help)
+    p.add_argument("--json", action="store_true",
+                   help="print the JSON audit record on standard output")
+    p.add_argument("--quiet", action="store_true", help="no progress lines")
 
 
 def build_parser():
-    """The argument parser of the ``roacert`` command."""
-    parser = argparse.ArgumentParser(prog="roacert", description=__doc__.split("\n")[0])
-    sub = parser.add_subparsers(dest="command", required=True)
+    """The argument parser of the ``roacert`` command.
+
+    Returns
+    -------
+    parser : argparse.ArgumentParser
+        Sub-commands ``demo``, ``certify`` and ``benchmark``.
+    """
+    parser = argparse.ArgumentParser(
+        prog="roacert",
+        description="Statistical certification of regions of attraction.",
+        epilog="exit codes: 0 certified, 1 not certified, 2 usage or input error")
+    from roacert._version import __version__
+
+    parser.add_argument("--version", action="version", version=f"roacert {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     demo = sub.add_parser("demo", help="certify reversed Van der Pol (the README's main job)")
-    demo.add_argument("--confidence", type=float, default=0.99)
-    demo.add_argument("--seed", type=int, default=0)
-    demo.add_argument("--out", default=".", help="folder for the figure")
-    demo.add_argument("--json", action="store_true", help="print the result as JSON")
+    _common(demo, out_help="folder for the figure and the record (default .)")
     demo.set_defaults(func=_demo)
+
+    cert = sub.add_parser("certify", help="certify the system and V defined in a Python file")
+    cert.add_argument("spec", metavar="SPEC",
+                      help="Python file defining `system` and `V` (optionally `rho_low`, "
+                           "`rho_high`, `certifier`)")
+    _common(cert, out_help="folder for the record (and a figure in 2-D) (default .)")
+    cert.add_argument("--no-figure", action="store_true", help="do not draw a 2-D figure")
+    cert.set_defaults(func=_certify)
+
+    bench = sub.add_parser("benchmark", help="run a benchmark script of a source checkout")
+    bench.add_argument("name", choices=sorted(BENCHMARKS))
+    bench.add_argument("script_args", nargs=argparse.REMAINDER,
+                       help="arguments passed to the script")
+    bench.set_defaults(func=_benchmark)
     return parser
 
 
+def _validate(args):
+    if getattr(args, "confidence", None) is not None and not 0 < args.confidence < 1:
+        raise CLIError(f"--confidence must lie in (0, 1), got {args.confidence}")
+    if getattr(args, "max_time", None) is not None and not args.max_time > 0:
+        raise CLIError(f"--max-time must be positive, got {args.max_time}")
+    if getattr(args, "chains", None) is not None and args.chains < 80:
+        raise CLIError(f"--chains must be at least 80 (10 blocks of 8 chains, the fewest "
+                       f"block maxima a tail fit accepts), got {args.chains}")
+
+
 def main(argv=None):
-    """Entry point of the ``roacert`` console script."""
+    """Entry point of the ``roacert`` console script.
+
+    Parameters
+    ----------
+    argv : list of str, default=None
+        Arguments without the program name; ``sys.argv[1:]`` when ``None``.
+
+    Returns
+    -------
+    code : int
+        0 certified, 1 not certified, 2 usage or input error.
+    """
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
-    except SystemExit as exc:
-        return 2 if exc.code else 0
+    except SystemExit as exc:  # argparse: --help / --version exit 0, errors exit 2
+        return EXIT_ERROR if exc.code else 0
     try:
+        _validate(args)
         return args.func(args)
-    except (ValueError, TypeError) as exc:
+    except CLIError as exc:
         print(f"roacert: error: {exc}", file=sys.stderr)
-        return 2
+        return EXIT_ERROR
+    except (ValueError, TypeError) as exc:
+        print(f"roacert: error: {type(exc).__name__}: {exc}", file=sys.stderr)
+        return EXIT_ERROR
+    except KeyboardInterrupt:
+        print("roacert: interrupted", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":  # pragma: no cover
