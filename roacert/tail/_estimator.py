@@ -18,6 +18,7 @@ from roacert.tail._bounds import (
 )
 from roacert.tail._gev import gev_fit, gev_logpdf
 from roacert.tail._gof import gof_pvalue
+from roacert.tail._pot import gpd_endpoint_bound, gpd_fit
 
 __all__ = ["GEVTailEstimator"]
 
@@ -61,6 +62,12 @@ class GEVTailEstimator(DensityMixin, BaseEstimator):
         Tail exponent ``a`` (``P(Y > y* - eps) ~ eps^a``) of the order-statistic
         bound. When ``None``, ``fit(..., dimension=d)`` uses the conservative
         ``a = (d + 1) / 2``, and without ``dimension`` the plug-in ``-1 / xi_hat``.
+    pot : bool, default=False
+        Also compute the peaks-over-threshold cross-check
+        (:func:`roacert.tail.gpd_endpoint_bound`) on the raw values: every entry of a
+        2-D ``X`` (all chain results), or the given values for a 1-D ``X``. It is
+        reported in ``bound_pot_`` and ``shape_pot_`` and never enters
+        ``upper_bound_``.
     random_state : int, RandomState instance or None, default=None
         Seeds the goodness-of-fit simulations and the bootstrap.
 
@@ -89,6 +96,11 @@ class GEVTailEstimator(DensityMixin, BaseEstimator):
         Order-statistic bound (always computed).
     tail_exponent_ : float
         Tail exponent used by the order-statistic bound.
+    bound_pot_ : float
+        Peaks-over-threshold bound on the raw values (``pot=True``), else ``nan``.
+    shape_pot_ : float
+        Shape ``xi`` of the restricted GPD fit of the raw values' excesses
+        (``pot=True`` and a fit exists), else ``nan``; comparable with ``shape_``.
     gof_statistic_ : float
         Observed goodness-of-fit statistic.
     gof_pvalue_ : float
@@ -163,6 +175,7 @@ class GEVTailEstimator(DensityMixin, BaseEstimator):
         "n_bootstrap": [Interval(Integral, 1, None, closed="left")],
         "k_order": [Interval(Integral, 2, None, closed="left"), None],
         "tail_exponent": [Interval(Real, 0, None, closed="neither"), None],
+        "pot": ["boolean"],
         "random_state": ["random_state"],
     }
 
@@ -177,6 +190,7 @@ class GEVTailEstimator(DensityMixin, BaseEstimator):
         n_bootstrap=1000,
         k_order=None,
         tail_exponent=None,
+        pot=False,
         random_state=None,
     ):
         self.confidence = confidence
@@ -187,14 +201,17 @@ class GEVTailEstimator(DensityMixin, BaseEstimator):
         self.n_bootstrap = n_bootstrap
         self.k_order = k_order
         self.tail_exponent = tail_exponent
+        self.pot = pot
         self.random_state = random_state
 
-    def _check_X(self, X, reset):
+    def _check_X(self, X, reset, raw=False):
         """Validate ``X`` and return the block maxima (row maxima of a 2-D ``X``)."""
         if np.ndim(X) == 1:
             X = check_array(X, ensure_2d=False, dtype=np.float64,
                             input_name="X").reshape(-1, 1)
         X = validate_data(self, X, reset=reset, dtype=np.float64)
+        if raw:
+            return X.max(axis=1), X.ravel()
         return X.max(axis=1)
 
     @_fit_context(prefer_skip_nested_validation=True)
@@ -217,7 +234,7 @@ class GEVTailEstimator(DensityMixin, BaseEstimator):
         -------
         self : GEVTailEstimator
         """
-        x = self._check_X(X, reset=True)
+        x, raw = self._check_X(X, reset=True, raw=True)
         if dimension is not None and not (
             isinstance(dimension, Integral) and not isinstance(dimension, bool)
             and dimension >= 1
@@ -229,6 +246,12 @@ class GEVTailEstimator(DensityMixin, BaseEstimator):
 
         n = x.size
         self.n_samples_ = n
+        self.bound_pot_ = self.shape_pot_ = math.nan
+        if self.pot:
+            b_pot = gpd_endpoint_bound(raw, self.confidence)
+            self.bound_pot_ = float(b_pot.value)
+            if b_pot.k is not None and _degenerate_reason(np.sort(raw)[::-1][:b_pot.k + 1]) is None:
+                self.shape_pot_ = float(gpd_fit(raw, b_pot.k).shape)
         reason = _degenerate_reason(x)
         fit = None
         if n >= 2 and np.ptp(x) > 0:

@@ -14,7 +14,7 @@ from sklearn.utils import check_random_state
 
 from roacert.tail._gev import GEVFit, gev_cdf, gev_fit, gev_fit_batch, gev_rvs
 
-__all__ = ["GOFResult", "gof_statistic", "gof_pvalue"]
+__all__ = ["GOFResult", "gof_statistic", "gof_pvalue", "gof_pvalues"]
 
 _STATISTICS = ("ks", "cvm", "ad")
 
@@ -128,6 +128,37 @@ def gof_pvalue(x, fit=None, statistic="cvm", n_boot=199, random_state=None):
     """
     if statistic not in _STATISTICS:
         raise ValueError(f"statistic must be one of {_STATISTICS}, got {statistic!r}.")
+    return gof_pvalues(x, fit, (statistic,), n_boot, random_state)[statistic]
+
+
+def gof_pvalues(x, fit=None, statistics=_STATISTICS, n_boot=199, random_state=None):
+    """Several goodness-of-fit p-values from one set of simulated refits.
+
+    Parameters
+    ----------
+    x : array-like of shape (n,)
+        Block maxima.
+    fit : GEVFit, default=None
+        The fit of ``x`` by :func:`roacert.tail.gev_fit`; computed when ``None``.
+    statistics : sequence of {"ks", "cvm", "ad"}, default=("ks", "cvm", "ad")
+    n_boot : int, default=199
+    random_state : None, int or numpy.random.RandomState, default=None
+
+    Returns
+    -------
+    results : dict of str to GOFResult
+        One entry per statistic. With the same ``random_state``, each entry equals
+        :func:`gof_pvalue` for that statistic (the simulations do not depend on the
+        statistic).
+
+    See Also
+    --------
+    gof_pvalue : One statistic; its Notes say what is proved and assumed.
+    """
+    statistics = tuple(statistics)
+    for st in statistics:
+        if st not in _STATISTICS:
+            raise ValueError(f"statistic must be one of {_STATISTICS}, got {st!r}.")
     x = np.asarray(x, dtype=float)
     if x.ndim != 1:
         raise ValueError(f"x must be 1-D, got shape {x.shape}.")
@@ -138,15 +169,19 @@ def gof_pvalue(x, fit=None, statistic="cvm", n_boot=199, random_state=None):
     n_boot = int(n_boot)
     if n_boot < 1:
         raise ValueError(f"n_boot must be >= 1, got {n_boot}.")
-    t_obs = gof_statistic(x, fit, statistic)
     rng = check_random_state(random_state)
     seed = rng.randint(np.iinfo(np.int32).max)
     sims = gev_rvs(fit.shape, fit.loc, fit.scale, size=(n_boot, x.size),
                    random_state=np.random.default_rng(seed))
     refit = gev_fit_batch(sims)
-    u = gev_cdf(sims, refit["shape"][:, None], refit["loc"][:, None],
-                refit["scale"][:, None])
-    t_sim = _edf_statistics(u, statistic)
-    # A failed refit (nan) counts against the fit: it is treated as T* >= T.
-    exceed = np.count_nonzero(~(t_sim < t_obs))
-    return GOFResult(float(t_obs), (1.0 + exceed) / (1.0 + n_boot), statistic, n_boot)
+    u_sim = gev_cdf(sims, refit["shape"][:, None], refit["loc"][:, None],
+                    refit["scale"][:, None])
+    u_obs = gev_cdf(x, fit.shape, fit.loc, fit.scale)[None, :]
+    out = {}
+    for st in statistics:
+        t_obs = float(_edf_statistics(u_obs, st)[0])
+        t_sim = _edf_statistics(u_sim, st)
+        # A failed refit (nan) counts against the fit: it is treated as T* >= T.
+        exceed = np.count_nonzero(~(t_sim < t_obs))
+        out[st] = GOFResult(t_obs, float((1.0 + exceed) / (1.0 + n_boot)), st, n_boot)
+    return out
