@@ -1,65 +1,155 @@
-"""Evidence that the chains covered the region: distinct maxima and unseen mass."""
+"""Evidence that the chains covered the region: distinct maxima, unseen mass, tail shape."""
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 
 __all__ = ["coverage_evidence"]
 
+# Thresholds of the human-readable warning (see `coverage_evidence`).
+MIN_CHAINS = 100
+MIN_TOP_HITS = 5
+MAX_UNSEEN_MASS = 0.1
 
-def coverage_evidence(sample, manifold_dim, rel_tol=1e-3, delta=1e-4):
+
+def _cluster_by_value(values, tol):
+    """Group sorted-descending ``values`` into runs whose successive gaps are <= ``tol``."""
+    gaps = -np.diff(values)
+    starts = np.concatenate([[0], np.nonzero(gaps > tol)[0] + 1, [values.size]])
+    return starts[:-1], np.diff(starts)
+
+
+def _pot_shape(values):
+    """Shape of the restricted GPD fit of the raw values' top excesses, or nan."""
+    from roacert.tail._bounds import _degenerate_reason
+    from roacert.tail._pot import default_n_exceedances, gpd_fit
+
+    values = values[np.isfinite(values)]
+    if values.size < 11:
+        return math.nan, 0
+    k = default_n_exceedances(values.size)
+    top = np.sort(values)[::-1][: k + 1]
+    if _degenerate_reason(top) is not None:
+        return math.nan, k
+    return float(gpd_fit(values, k).shape), k
+
+
+def coverage_evidence(sample, manifold_dim, rel_tol=1e-3, delta=1e-4, fitted_shape=None,
+                      n_blocks=None):
     """Summarise how well independent chains covered the region.
-
-    Chains' best values (``sample.local_maxima``) are grouped into distinct local
-    maxima by value: two
-    chains belong to the same maximum when their values differ by less than
-    ``rel_tol`` times the spread of the monitored quantity over the start points.
 
     Parameters
     ----------
     sample : SampleResult
+        Output of :meth:`LangevinSampler.sample`; ``local_maxima`` (each chain's
+        polished best value) and ``values`` (each chain's dithered result) are read.
     manifold_dim : int
         Dimension ``d`` of the searched set.
     rel_tol : float, default=1e-3
+        Two chains reached the same local maximum when their polished values differ
+        by at most ``rel_tol`` times the spread of the monitored quantity over the
+        start points (``sample.diagnostics["q_scale"]``).
     delta : float, default=1e-4
-        Error probability of the distribution-free statement below.
+        Error probability of the distribution-free ``escape_mass``.
+    fitted_shape : float, default=None
+        Shape ``xi`` of the GEV fitted to the block maxima, when known (e.g.
+        ``GEVTailEstimator.shape_``); reported as ``xi_fitted`` and compared with
+        the theory like ``xi_pot``.
+    n_blocks : int, default=None
+        Number of block maxima behind ``fitted_shape`` (for its rough standard
+        error); default ``n_chains // 8``.
 
     Returns
     -------
     evidence : dict
-        ``n_chains``; ``n_distinct_maxima``; ``top_hits`` (chains that reached the
-        highest maximum); ``hits`` (chains per maximum, highest first, at most 20);
-        ``unseen_mass`` (Good-Turing estimate of the probability that a new chain
-        ends at a maximum no chain found: the share of maxima found by exactly one
-        chain); ``escape_mass`` (distribution-free: with probability
-        ``1 - delta`` a new independent chain ends above the best value found
-        with probability at most ``ln(1/delta) / n_chains``); ``xi_theory``
-        (``-2/d``, the shape expected for raw Langevin samples near a
-        non-degenerate maximum); ``warning`` (a sentence, or ``""``).
+        ``n_chains``: number of independent chains (each contributes one value).
+        ``n_distinct_maxima``: distinct local maxima found, the chains' polished
+        values clustered by height (chains in basins of equal height are one
+        cluster: for the bound only the height matters).
+        ``top_hits``: chains that reached the highest maximum.
+        ``hits``, ``heights``: chains per maximum and its height, highest first
+        (at most 20).
+        ``n_singletons``: maxima found by exactly one chain.
+        ``unseen_mass``: Good-Turing estimate of the probability that a new chain
+        ends at a maximum no chain found, ``n_singletons / n_chains`` (Good 1953).
+        ``escape_mass``: distribution-free: with probability ``1 - delta`` a new
+        independent chain ends above the best value found with probability at most
+        ``ln(1/delta) / n_chains``.
+        ``xi_theory``: ``-2/d``, the shape for a non-degenerate maximum inside a
+        ``d``-dimensional set; ``xi_theory_boundary``: ``-2/(d+1)``, on its smooth
+        boundary (de Haan 1981); the structural exponent of the order-statistic
+        bound, ``(d+1)/2``, is conservative when the true shape is at most
+        ``xi_theory_boundary``.
+        ``xi_pot``: shape of the restricted (``[-1, 0]``) GPD fit of the top
+        ``n_exceedances_pot`` raw chain values, ``nan`` when they are degenerate.
+        ``xi_fitted``: ``fitted_shape`` or ``nan``.
+        ``stopped_early``: sampling stopped at a counterexample.
+        ``warning``: a sentence when the evidence is thin, else ``""``.
+
+    Notes
+    -----
+    None of this proves that the chains found the global maximum: a thin region
+    no chain visits leaves no trace in any of these numbers. They only flag the
+    visible symptoms of poor coverage. The warning is raised when there are fewer
+    than 100 chains, fewer than 5 chains at the highest maximum (the top of the
+    sampled law rests on a handful of chains), a Good-Turing unseen mass above
+    0.1, start rays where ``V`` is not increasing (not star-shaped), or a fitted
+    shape clearly above ``-2/(d+1)`` (by more than ``2 / sqrt(k)``, a rough
+    standard error with ``k`` the number of values fitted): a tail heavier than a
+    smooth non-degenerate maximum gives, for which the structural tail exponent is
+    not conservative.
     """
+    d = max(int(manifold_dim), 1)
     values = np.sort(np.asarray(sample.local_maxima, dtype=float))[::-1]
+    values = values[~np.isnan(values)]
     n = values.size
     tol = rel_tol * max(float(sample.diagnostics.get("q_scale", 0.0)), 1e-300)
-    gaps = -np.diff(values)
-    starts = np.concatenate([[0], np.nonzero(gaps > tol)[0] + 1, [n]])
-    hits = np.diff(starts)
+    first, hits = _cluster_by_value(values, tol) if n else (np.array([], int), np.array([], int))
     singletons = int(np.sum(hits == 1))
+    stopped = sample.counterexample is not None
+    xi_pot, k_pot = _pot_shape(np.asarray(sample.values, dtype=float))
     evidence = {
         "n_chains": int(n),
         "n_distinct_maxima": int(hits.size),
         "top_hits": int(hits[0]) if hits.size else 0,
         "hits": hits[:20].tolist(),
+        "heights": values[first[:20]].tolist(),
+        "n_singletons": singletons,
         "unseen_mass": singletons / n if n else 1.0,
         "escape_mass": float(np.log(1.0 / delta) / n) if n else 1.0,
-        "xi_theory": -2.0 / max(manifold_dim, 1),
+        "xi_theory": -2.0 / d,
+        "xi_theory_boundary": -2.0 / (d + 1),
+        "xi_pot": xi_pot,
+        "n_exceedances_pot": int(k_pot),
+        "xi_fitted": math.nan if fitted_shape is None else float(fitted_shape),
+        "stopped_early": bool(stopped),
     }
     warnings = []
-    if evidence["top_hits"] < 5:
-        warnings.append(f"only {evidence['top_hits']} chain(s) reached the highest maximum")
-    if evidence["unseen_mass"] > 0.1:
+    if stopped:
         warnings.append(
-            f"Good-Turing unseen mass {evidence['unseen_mass']:.2f} > 0.1: many maxima were "
-            "found once, more may be unseen")
+            "sampling stopped at a counterexample: the chains were not run to the end, "
+            "so the numbers above do not describe coverage")
+    else:
+        if n < MIN_CHAINS:
+            warnings.append(f"only {n} independent chain(s) (< {MIN_CHAINS})")
+        if evidence["top_hits"] < MIN_TOP_HITS:
+            warnings.append(
+                f"only {evidence['top_hits']} chain(s) reached the highest maximum")
+        if evidence["unseen_mass"] > MAX_UNSEEN_MASS:
+            warnings.append(
+                f"Good-Turing unseen mass {evidence['unseen_mass']:.2f} > "
+                f"{MAX_UNSEEN_MASS}: many maxima were found once, more may be unseen")
+        for name, xi, k in (("GPD (raw values)", xi_pot, k_pot),
+                            ("GEV (block maxima)", evidence["xi_fitted"],
+                             n_blocks or max(n // 8, 1))):
+            if np.isfinite(xi) and xi - 2.0 / math.sqrt(max(k, 1)) > -2.0 / (d + 1):
+                warnings.append(
+                    f"fitted {name} shape {xi:.2f} is above the theoretical "
+                    f"-2/(d+1) = {-2.0 / (d + 1):.2f}: the tail is heavier than a smooth "
+                    "maximum gives and the structural tail exponent may not be "
+                    "conservative")
     if sample.diagnostics.get("n_non_star_rays", 0):
         warnings.append(
             f"{sample.diagnostics['n_non_star_rays']} start ray(s) where V is not increasing "

@@ -9,7 +9,8 @@ from roacert.tail._bounds import (
 )
 from roacert.tail._estimator import GEVTailEstimator
 from roacert.tail._gev import GEVFit, gev_cdf, gev_fit, gev_logpdf, gev_ppf, gev_rvs
-from roacert.tail._gof import GOFResult, gof_pvalue, gof_statistic
+from roacert.tail._gof import GOFResult, gof_pvalue, gof_pvalues, gof_statistic
+from roacert.tail._pot import GPDFit, gpd_endpoint_bound, gpd_fit
 
 __all__ = [
     "BlockMaxima",
@@ -26,5 +27,9 @@ __all__ = [
     "gev_rvs",
     "GOFResult",
     "gof_pvalue",
+    "gof_pvalues",
     "gof_statistic",
+    "GPDFit",
+    "gpd_fit",
+    "gpd_endpoint_bound",
 ]

@@ -1,0 +1,381 @@
+"""Coverage studies: is roacert's confidence statement true?
+
+Four studies, each printed as a table:
+
+``synthetic``
+    GEV(0, 1, xi) block maxima (xi in {-0.3, -0.7, -1.0, -1.5}, n in {50, 100, 200}
+    blocks), built as maxima of blocks of 8 raw values drawn from ``G^(1/8)`` so that
+    the maxima are exactly GEV and the raw values feed the peaks-over-threshold
+    cross-check. For each bound method and nominal confidence (0.9, 0.99): empirical
+    coverage (share of repetitions with bound >= the true endpoint ``-1/xi``) with a
+    Clopper-Pearson 95% interval, share of infinite bounds, mean and median relative
+    excess ``(bound - z*) / z*`` over the finite bounds, and mean time per fit.
+``gof``
+    Size and power at the 5% level of the parametric-bootstrap calibrated KS,
+    Cramer-von Mises and Anderson-Darling tests at n = 100, under H0 and under
+    plausible alternatives.
+``e2e``
+    End to end with :meth:`ROACertifier.certify_level` on ground truth: dense linear
+    systems (exact ``sup Vdot/V`` from the pencil) and rotated separable cubic systems
+    (exact value at a coordinate vertex), repeated over seeds; then
+    :meth:`ROACertifier.fit` on the separable case against ``rho_star``.
+``timing``
+    Time per level of the default bound + goodness of fit at 100 blocks and
+    confidence 0.9999 (target <= 1 s).
+
+Usage::
+
+    python benchmarks/coverage.py --quick          # a few minutes on 2 busy cores
+    python benchmarks/coverage.py                  # full study (tens of minutes)
+    python benchmarks/coverage.py --quick --only synthetic gof
+
+Timings are wall-clock on a shared machine: the load average is printed with them.
+"""
+
+import argparse
+import math
+import os
+import platform
+import time
+
+import numpy as np
+from scipy import stats
+
+from roacert.tail import (
+    GEVTailEstimator,
+    gev_fit,
+    gof_pvalues,
+    gpd_endpoint_bound,
+    order_statistic_bound,
+    percentile_bootstrap_bound,
+    profile_endpoint_bound,
+)
+from roacert.tail._bounds import default_k
+from roacert.tail._gev import gev_ppf, gev_rvs
+
+BLOCK = 8
+CONFIDENCES = (0.9, 0.99)
+
+
+def load():
+    try:
+        return "load %.2f %.2f %.2f" % os.getloadavg()
+    except OSError:  # pragma: no cover
+        return "load n/a"
+
+
+def clopper_pearson(k, n, level=0.95):
+    """Two-sided Clopper-Pearson interval of a binomial proportion."""
+    a = (1.0 - level) / 2.0
+    lo = 0.0 if k == 0 else stats.beta.ppf(a, k, n - k + 1)
+    hi = 1.0 if k == n else stats.beta.ppf(1.0 - a, k + 1, n - k)
+    return float(lo), float(hi)
+
+
+# ---------------------------------------------------------------------------
+# (a) synthetic GEV data
+# ---------------------------------------------------------------------------
+
+
+def synthetic_sample(xi, n, rng):
+    """Raw values (n, BLOCK) whose row maxima are exactly GEV(0, 1, xi)."""
+    u = rng.uniform(size=(n, BLOCK))
+    raw = gev_ppf(u ** (1.0 / BLOCK), xi, 0.0, 1.0)
+    return raw
+
+
+def combined_bound(b_prof, b_ord, gof_passed, structural):
+    """The rule of ``GEVTailEstimator(method="combined")`` (checked against it below)."""
+    bounds = [b_ord]
+    if not gof_passed:
+        if not structural:
+            bounds = []
+    elif math.isinf(b_prof) and structural:
+        pass
+    else:
+        bounds.append(b_prof)
+    return max(bounds) if bounds else math.inf
+
+
+def synthetic_study(reps, n_gof, n_boot, boot_ns, seed=0, ns=(50, 100, 200),
+                    xis=(-0.3, -0.7, -1.0, -1.5)):
+    rng = np.random.default_rng(seed)
+    rows = []
+    for xi in xis:
+        z_true = -1.0 / xi
+        a_true = -1.0 / xi
+        for n in ns:
+            rec = {}  # (method, conf) -> list of bounds
+            tim = {}
+
+            def add(method, conf, value, dt):
+                rec.setdefault((method, conf), []).append(value)
+                tim.setdefault((method, conf), []).append(dt)
+
+            checked = False
+            for r in range(reps):
+                raw = synthetic_sample(xi, n, rng)
+                x = raw.max(axis=1)
+                t0 = time.perf_counter()
+                fit = gev_fit(x)
+                t_fit = time.perf_counter() - t0
+                t0 = time.perf_counter()
+                gof = gof_pvalues(x, fit, ("cvm",), n_boot=n_gof,
+                                  random_state=int(rng.integers(2**31 - 1)))["cvm"]
+                t_gof = time.perf_counter() - t0
+                passed = gof.pvalue >= 0.05
+                a_plug = math.inf if fit.shape >= 0 else -1.0 / fit.shape
+                k = default_k(n)
+                for conf in CONFIDENCES:
+                    t0 = time.perf_counter()
+                    bp = profile_endpoint_bound(x, conf).value
+                    t_p = time.perf_counter() - t0
+                    t0 = time.perf_counter()
+                    bo_true = order_statistic_bound(x, conf, k=k, tail_exponent=a_true).value
+                    t_o = time.perf_counter() - t0
+                    bo_plug = order_statistic_bound(x, conf, k=k, tail_exponent=a_plug).value
+                    add("profile", conf, bp, t_fit + t_p)
+                    add("order_stat(true a)", conf, bo_true, t_o)
+                    add("order_stat(plug-in a)", conf, bo_plug, t_fit + t_o)
+                    add("combined(true a)", conf, combined_bound(bp, bo_true, passed, True),
+                        t_fit + t_gof + t_p + t_o)
+                    add("combined(plug-in a)", conf,
+                        combined_bound(bp, bo_plug, passed, False), t_fit + t_gof + t_p + t_o)
+                    t0 = time.perf_counter()
+                    bpot = gpd_endpoint_bound(raw.ravel(), conf).value
+                    add("pot(raw, cross-check)", conf, bpot, time.perf_counter() - t0)
+                    if n in boot_ns:
+                        t0 = time.perf_counter()
+                        bb = percentile_bootstrap_bound(
+                            x, conf, n_boot, random_state=int(rng.integers(2**31 - 1))).value
+                        add(f"bootstrap(paper, B={n_boot})", conf, bb,
+                            time.perf_counter() - t0)
+                    if not checked:
+                        # The combined rule above is the estimator's: check it once.
+                        for a_s, structural in ((a_true, True), (None, False)):
+                            est = GEVTailEstimator(confidence=conf, n_gof_bootstrap=n_gof,
+                                                   tail_exponent=a_s, random_state=0).fit(x)
+                            want = combined_bound(est.bound_profile_,
+                                                  est.bound_order_statistic_,
+                                                  est.gof_passed_, structural)
+                            if not (want == est.upper_bound_ or not est.converged_):
+                                raise AssertionError("combined rule differs from the estimator")
+                checked = True
+            for (method, conf), vals in rec.items():
+                v = np.asarray(vals)
+                cov = int(np.sum(v >= z_true))
+                lo, hi = clopper_pearson(cov, v.size)
+                fin = np.isfinite(v)
+                exc = (v[fin] - z_true) / z_true
+                rows.append(dict(xi=xi, n=n, method=method, conf=conf, reps=v.size,
+                                 cover=cov / v.size, lo=lo, hi=hi,
+                                 inf=float(np.mean(~fin)),
+                                 exc_mean=float(np.mean(exc)) if exc.size else math.nan,
+                                 exc_med=float(np.median(exc)) if exc.size else math.nan,
+                                 ms=1e3 * float(np.mean(tim[(method, conf)]))))
+    return rows
+
+
+def print_synthetic(rows):
+    print(f"{'xi':>5} {'n':>4} {'method':<24} {'conf':>5} {'cover':>6} "
+          f"{'CP95 interval':>15} {'ok':>3} {'inf':>5} {'exc_mean':>9} {'exc_med':>8} "
+          f"{'ms/fit':>7}")
+    for r in rows:
+        ok = "yes" if r["hi"] >= r["conf"] else "NO"
+        print(f"{r['xi']:>5} {r['n']:>4} {r['method']:<24} {r['conf']:>5} "
+              f"{r['cover']:>6.3f} [{r['lo']:.3f}, {r['hi']:.3f}] {ok:>3} {r['inf']:>5.2f} "
+              f"{r['exc_mean']:>9.3f} {r['exc_med']:>8.3f} {r['ms']:>7.1f}")
+    print("ok: the nominal level lies at or below the upper end of the 95% interval; "
+          "exc = (bound - z*)/z* over finite bounds, z* = -1/xi")
+
+
+# ---------------------------------------------------------------------------
+# (b) goodness of fit: size and power
+# ---------------------------------------------------------------------------
+
+
+def _reversed_weibull(rng, shape, a):
+    """-E^(1/a): P(X > -eps) ~ eps^a, endpoint 0."""
+    return -rng.standard_exponential(shape) ** (1.0 / a)
+
+
+GOF_CASES = {
+    "H0 GEV xi=-0.3": lambda rng, n: gev_rvs(-0.3, 0, 1, size=n, random_state=rng),
+    "H0 GEV xi=-0.7": lambda rng, n: gev_rvs(-0.7, 0, 1, size=n, random_state=rng),
+    "H0 GEV xi=-1.0": lambda rng, n: gev_rvs(-1.0, 0, 1, size=n, random_state=rng),
+    "H0 Gumbel (xi=0)": lambda rng, n: gev_rvs(0.0, 0, 1, size=n, random_state=rng),
+    # Two populations of block maxima (two basins of similar frequency).
+    "mixture 0.7/0.3, 2 basins": lambda rng, n: np.where(
+        rng.uniform(size=n) < 0.7, gev_rvs(-0.5, 0, 1, size=n, random_state=rng),
+        gev_rvs(-0.5, 2.5, 0.3, size=n, random_state=rng)),
+    # A higher basin reached rarely: 5% of raw values, block maxima of 8.
+    "two-component tail": lambda rng, n: np.max(np.where(
+        rng.uniform(size=(n, BLOCK)) < 0.05,
+        0.3 + 0.1 * _reversed_weibull(rng, (n, BLOCK), 1.0),
+        _reversed_weibull(rng, (n, BLOCK), 1.0)), axis=1),
+    # Outside the restricted shape range, forced into xi in [-1, 0].
+    "Frechet xi=+0.2": lambda rng, n: gev_rvs(0.2, 0, 1, size=n, random_state=rng),
+    "Weibull xi=-1.5": lambda rng, n: gev_rvs(-1.5, 0, 1, size=n, random_state=rng),
+    "Weibull xi=-2.5": lambda rng, n: gev_rvs(-2.5, 0, 1, size=n, random_state=rng),
+}
+
+
+def gof_study(reps, n_gof, n=100, seed=1):
+    rng = np.random.default_rng(seed)
+    rows = []
+    for name, draw in GOF_CASES.items():
+        rej = {s: 0 for s in ("ks", "cvm", "ad")}
+        for _ in range(reps):
+            x = np.asarray(draw(rng, n), dtype=float)
+            res = gof_pvalues(x, None, ("ks", "cvm", "ad"), n_boot=n_gof,
+                              random_state=int(rng.integers(2**31 - 1)))
+            for s in rej:
+                rej[s] += res[s].pvalue < 0.05 + 1e-12
+        rows.append(dict(case=name, reps=reps, **{s: rej[s] / reps for s in rej}))
+    return rows
+
+
+def print_gof(rows):
+    print(f"{'case':<28} {'reps':>5} {'KS':>6} {'CvM':>6} {'AD':>6}   (rejection rate at 5%)")
+    for r in rows:
+        print(f"{r['case']:<28} {r['reps']:>5} {r['ks']:>6.3f} {r['cvm']:>6.3f} {r['ad']:>6.3f}")
+    alt = [r for r in rows if not r["case"].startswith("H0")]
+    if alt:
+        print(f"{'mean power over alternatives':<28} {'':>5} "
+              + " ".join(f"{np.mean([r[s] for r in alt]):>6.3f}" for s in ("ks", "cvm", "ad")))
+
+
+# ---------------------------------------------------------------------------
+# (c) end to end on ground truth
+# ---------------------------------------------------------------------------
+
+
+def e2e_study(quick, seeds):
+    from roacert import BisectionSearch, LangevinSampler, ROACertifier
+    from roacert.ground_truth import linear_quadratic_case, separable_cubic_case
+
+    if quick:
+        sampler = LangevinSampler(n_chains=512, n_steps=150, n_polish_steps=400)
+        lin_dims, sep_dims = (10, 100), (2, 10)
+    else:
+        sampler = LangevinSampler()
+        lin_dims, sep_dims = (10, 100, 500), (2, 10, 50)
+    print(f"# sampler: {sampler!r}; confidence 0.99 (default); region sublevel")
+    print(f"{'case':<22} {'N':>4} {'rho/rho*':>8} {'runs':>4} {'bound>=exact':>12} "
+          f"{'certified':>9} {'statuses':<28} {'med rel excess':>14} {'s/level':>8} {'warned':>6}")
+    rows = []
+    cases = [("linear_quadratic", N, None) for N in lin_dims]
+    cases += [("separable_cubic", N, f) for N in sep_dims for f in (0.9, 1.1)]
+    for kind, N, frac in cases:
+        res = []
+        n_seeds = seeds if not (N >= 100) else max(1, seeds // 3)
+        for s in range(n_seeds):
+            if kind == "linear_quadratic":
+                case = linear_quadratic_case(N, random_state=s)
+                rho = 1.0
+                exact = case.exact("sublevel", rho)
+            else:
+                case = separable_cubic_case(N, random_state=s)
+                rho = frac * case.rho_star
+                exact = case.exact("sublevel", rho)
+            t0 = time.perf_counter()
+            lr = ROACertifier(sampler=sampler, random_state=s).certify_level(
+                case.system, case.V, rho)
+            dt = time.perf_counter() - t0
+            res.append((lr, exact, dt))
+        valid = [lr.upper_bound >= ex for lr, ex, _ in res if lr.status != "rejected"]
+        exc = [(lr.upper_bound - ex) / abs(ex) for lr, ex, _ in res
+               if np.isfinite(lr.upper_bound)]
+        statuses = {}
+        for lr, _, _ in res:
+            statuses[lr.status] = statuses.get(lr.status, 0) + 1
+        # A certified level above rho* is wrong; below rho* every status is allowed.
+        wrong = sum(lr.certified and ex >= 0 for lr, ex, _ in res)
+        st = ", ".join(f"{k} {v}" for k, v in sorted(statuses.items()))
+        vtxt = f"{sum(valid)}/{len(valid)}" if valid else "-"
+        print(f"{kind:<22} {N:>4} {('%.2f' % frac) if frac else '-':>8} {len(res):>4} "
+              f"{vtxt:>12} {sum(lr.certified for lr, _, _ in res):>9} {st:<28} "
+              f"{(np.median(exc) if exc else math.nan):>14.2e} "
+              f"{np.mean([d for _, _, d in res]):>8.1f} "
+              f"{sum(bool(lr.evidence.get('warning')) for lr, _, _ in res):>6}"
+              + (f"  WRONG CERTIFICATES: {wrong}" if wrong else ""))
+        rows.append(dict(kind=kind, N=N, frac=frac, res=res))
+
+    print("# ROACertifier.fit on separable_cubic: certified level vs rho* (exact)")
+    print(f"{'N':>4} {'seed':>4} {'certified_rho':>13} {'rho*':>8} {'ratio':>6} "
+          f"{'valid':>5} {'levels':>6} {'fit_s':>7}")
+    fit_dims = (2,) if quick else (2, 5, 10)
+    for N in fit_dims:
+        for s in range(max(1, seeds // 2) if quick else seeds):
+            case = separable_cubic_case(N, random_state=s)
+            cert = ROACertifier(sampler=sampler, random_state=s,
+                                search=BisectionSearch(rtol=0.02))
+            t0 = time.perf_counter()
+            cert.fit(case.system, case.V)
+            dt = time.perf_counter() - t0
+            ratio = cert.certified_rho_ / case.rho_star
+            print(f"{N:>4} {s:>4} {cert.certified_rho_:>13.5g} {case.rho_star:>8.5g} "
+                  f"{ratio:>6.3f} {str(ratio <= 1.0):>5} {len(cert.history_):>6} {dt:>7.1f}")
+    return rows
+
+
+# ---------------------------------------------------------------------------
+# (d) timing of one level's statistics
+# ---------------------------------------------------------------------------
+
+
+def timing_study(repeats=5):
+    print(f"{'xi':>5} {'n':>4} {'conf':>7} {'n_gof':>5} {'s/level (median)':>16} "
+          f"{'s (max)':>8}   [{load()}]")
+    for xi in (-0.3, -0.7, -1.5):
+        x = gev_rvs(xi, 0.0, 1.0, size=100, random_state=3)
+        ts = []
+        for r in range(repeats):
+            t0 = time.perf_counter()
+            GEVTailEstimator(confidence=0.9999, random_state=r).fit(x, dimension=2)
+            ts.append(time.perf_counter() - t0)
+        print(f"{xi:>5} {100:>4} {0.9999:>7} {199:>5} {np.median(ts):>16.3f} {max(ts):>8.3f}")
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="small repetitions (minutes)")
+    ap.add_argument("--only", nargs="+", choices=["synthetic", "gof", "e2e", "timing"],
+                    default=["synthetic", "gof", "e2e", "timing"])
+    ap.add_argument("--reps", type=int, default=None, help="repetitions of synthetic/gof")
+    ap.add_argument("--seed", type=int, default=0)
+    args = ap.parse_args(argv)
+    q = args.quick
+    print(f"# roacert coverage study | {'quick' if q else 'full'} | numpy {np.__version__} | "
+          f"{platform.machine()} | {os.cpu_count()} cpus | {load()}")
+    if "timing" in args.only:
+        print("\n## Time per level: GEVTailEstimator().fit(100 maxima, dimension=2), "
+              "bound + goodness of fit")
+        timing_study()
+    if "synthetic" in args.only:
+        reps = args.reps or (50 if q else 500)
+        n_gof = 49 if q else 199
+        n_boot = 200 if q else 1000
+        boot_ns = (50,) if q else (50, 100, 200)
+        print(f"\n## (a) Synthetic GEV(0, 1, xi): {reps} repetitions per cell, "
+              f"GOF refits {n_gof}, bootstrap resamples {n_boot}  [{load()}]")
+        t0 = time.perf_counter()
+        print_synthetic(synthetic_study(reps, n_gof, n_boot, boot_ns, seed=args.seed))
+        print(f"# {time.perf_counter() - t0:.0f} s  [{load()}]")
+    if "gof" in args.only:
+        reps = args.reps or (60 if q else 400)
+        n_gof = 99 if q else 199
+        print(f"\n## (b) Goodness of fit at n = 100: {reps} repetitions, {n_gof} refits "
+              f"[{load()}]")
+        t0 = time.perf_counter()
+        print_gof(gof_study(reps, n_gof, seed=args.seed + 1))
+        print(f"# {time.perf_counter() - t0:.0f} s  [{load()}]")
+    if "e2e" in args.only:
+        print(f"\n## (c) End to end on ground truth  [{load()}]")
+        t0 = time.perf_counter()
+        e2e_study(q, seeds=3 if q else 10)
+        print(f"# {time.perf_counter() - t0:.0f} s  [{load()}]")
+
+
+if __name__ == "__main__":
+    main()
