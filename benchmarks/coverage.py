@@ -178,13 +178,13 @@ def synthetic_study(reps, n_gof, n_boot, boot_ns, seed=0, ns=(50, 100, 200),
 
 def print_synthetic(rows):
     print(f"{'xi':>5} {'n':>4} {'method':<24} {'conf':>5} {'cover':>6} "
-          f"{'CP95 interval':>15} {'ok':>3} {'inf':>5} {'exc_mean':>9} {'exc_med':>8} "
+          f"{'CP95 interval':>15} {'ok':>3} {'inf':>5} {'exc_mean':>9} {'exc_med':>9} "
           f"{'ms/fit':>7}")
     for r in rows:
         ok = "yes" if r["hi"] >= r["conf"] else "NO"
         print(f"{r['xi']:>5} {r['n']:>4} {r['method']:<24} {r['conf']:>5} "
               f"{r['cover']:>6.3f} [{r['lo']:.3f}, {r['hi']:.3f}] {ok:>3} {r['inf']:>5.2f} "
-              f"{r['exc_mean']:>9.3f} {r['exc_med']:>8.3f} {r['ms']:>7.1f}")
+              f"{r['exc_mean']:>9.2e} {r['exc_med']:>9.2e} {r['ms']:>7.1f}")
     print("ok: the nominal level lies at or below the upper end of the 95% interval; "
           "exc = (bound - z*)/z* over finite bounds, z* = -1/xi")
 

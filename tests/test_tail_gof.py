@@ -1,0 +1,82 @@
+"""Goodness of fit: no plug-in p-value anywhere, calibrated p-values are uniform under H0."""
+
+import pathlib
+import re
+
+import numpy as np
+import pytest
+from scipy import stats
+
+import roacert
+from roacert.tail import GEVTailEstimator, gev_fit, gof_pvalue, gof_pvalues
+from roacert.tail._gev import gev_rvs
+
+PACKAGE = pathlib.Path(roacert.__file__).parent
+# scipy's one-sample EDF tests assume a known law; with fitted parameters plugged in
+# their p-values are invalid (STATISTICS.md section 5).
+PLUG_IN = re.compile(r"\b(kstest|ks_1samp|cramervonmises|anderson|ks_2samp)\s*\(")
+
+
+def test_plug_in_edf_tests_are_not_used_in_the_package():
+    offenders = [str(p) for p in PACKAGE.rglob("*.py") if PLUG_IN.search(p.read_text())]
+    assert offenders == []
+
+
+def test_estimator_never_calls_scipy_edf_tests(monkeypatch):
+    def forbidden(*args, **kwargs):
+        raise AssertionError("a plug-in scipy goodness-of-fit test was called")
+
+    for name in ("kstest", "ks_1samp", "cramervonmises", "anderson"):
+        monkeypatch.setattr(stats, name, forbidden)
+    x = gev_rvs(-0.5, 0.0, 1.0, size=60, random_state=0)
+    for gof in ("ks", "cvm", "ad"):
+        GEVTailEstimator(gof=gof, n_gof_bootstrap=19, random_state=0).fit(x)
+
+
+def test_gof_pvalues_shares_refits_with_gof_pvalue():
+    x = gev_rvs(-0.4, 0.0, 1.0, size=80, random_state=1)
+    fit = gev_fit(x)
+    many = gof_pvalues(x, fit, n_boot=49, random_state=3)
+    for name in ("ks", "cvm", "ad"):
+        one = gof_pvalue(x, fit, statistic=name, n_boot=49, random_state=3)
+        assert one == many[name]
+
+
+def test_calibrated_pvalues_uniform_under_h0():
+    # R samples from a GEV (H0 true), p-values on the grid j / 20 (19 refits).
+    # Under exact calibration P(p <= 0.1) = 2/20 = 0.1 and P(p <= 0.5) = 10/20.
+    # Tolerance: two-sided binomial(R, q) acceptance region at level 1e-3 / 2
+    # per count (Bonferroni over the 2 counts), so a correct test fails this with
+    # probability <= 1e-3. The measured size of the calibration is 0.025-0.075 at
+    # 5% (STATISTICS.md section 5), well inside the region.
+    R, alpha = 100, 1e-3 / 2
+    rng = np.random.default_rng(7)
+    pvals = []
+    for _ in range(R):
+        xi = rng.uniform(-0.9, -0.1)
+        x = gev_rvs(xi, 0.0, 1.0, size=50, random_state=rng)
+        pvals.append(gof_pvalue(x, statistic="cvm", n_boot=19,
+                                random_state=int(rng.integers(2**31 - 1))).pvalue)
+    pvals = np.asarray(pvals)
+    for q in (0.1, 0.5):
+        count = int(np.sum(pvals <= q + 1e-12))
+        lo = stats.binom.ppf(alpha / 2, R, q)
+        hi = stats.binom.isf(alpha / 2, R, q)
+        assert lo <= count <= hi, (q, count, lo, hi)
+
+
+@pytest.mark.slow
+def test_default_statistic_detects_two_basin_mixture():
+    # Power of the default (CvM) against a 0.7/0.3 mixture of two GEV populations
+    # at n = 100, measured 0.8-0.9 by benchmarks/coverage.py; require more than
+    # half the rejections out of 40 (a binomial(40, 0.8) count is >= 21 with
+    # probability > 1 - 1e-5).
+    rng = np.random.default_rng(11)
+    rej = 0
+    for _ in range(40):
+        mix = rng.uniform(size=100) < 0.7
+        x = np.where(mix, gev_rvs(-0.5, 0, 1, size=100, random_state=rng),
+                     gev_rvs(-0.5, 2.5, 0.3, size=100, random_state=rng))
+        est = GEVTailEstimator(n_gof_bootstrap=99, random_state=int(rng.integers(1000)))
+        rej += not est.fit(x).gof_passed_
+    assert rej >= 21
