@@ -204,19 +204,22 @@ GOF_CASES = {
     "H0 GEV xi=-0.7": lambda rng, n: gev_rvs(-0.7, 0, 1, size=n, random_state=rng),
     "H0 GEV xi=-1.0": lambda rng, n: gev_rvs(-1.0, 0, 1, size=n, random_state=rng),
     "H0 Gumbel (xi=0)": lambda rng, n: gev_rvs(0.0, 0, 1, size=n, random_state=rng),
-    # Two populations of block maxima (two basins of similar frequency).
-    "mixture 0.7/0.3, 2 basins": lambda rng, n: np.where(
-        rng.uniform(size=n) < 0.7, gev_rvs(-0.5, 0, 1, size=n, random_state=rng),
-        gev_rvs(-0.5, 2.5, 0.3, size=n, random_state=rng)),
-    # A higher basin reached rarely: 5% of raw values, block maxima of 8.
+    # Two populations of block maxima (a second, less frequent basin).
+    "mixture 0.85/0.15": lambda rng, n: np.where(
+        rng.uniform(size=n) < 0.85, gev_rvs(-0.5, 0, 1, size=n, random_state=rng),
+        gev_rvs(-0.5, 1.5, 0.3, size=n, random_state=rng)),
+    # A higher basin reached rarely: 2% of raw values, block maxima of 8.
     "two-component tail": lambda rng, n: np.max(np.where(
-        rng.uniform(size=(n, BLOCK)) < 0.05,
-        0.3 + 0.1 * _reversed_weibull(rng, (n, BLOCK), 1.0),
+        rng.uniform(size=(n, BLOCK)) < 0.02,
+        0.15 + 0.1 * _reversed_weibull(rng, (n, BLOCK), 1.0),
         _reversed_weibull(rng, (n, BLOCK), 1.0)), axis=1),
+    # Dithered chain results at three local maxima (heights 0, -0.1, -0.3).
+    "three dithered basins": lambda rng, n: np.max(
+        rng.choice([0.0, -0.1, -0.3], p=[0.05, 0.25, 0.7], size=(n, BLOCK))
+        - 0.05 * rng.chisquare(2, size=(n, BLOCK)), axis=1),
     # Outside the restricted shape range, forced into xi in [-1, 0].
     "Frechet xi=+0.2": lambda rng, n: gev_rvs(0.2, 0, 1, size=n, random_state=rng),
-    "Weibull xi=-1.5": lambda rng, n: gev_rvs(-1.5, 0, 1, size=n, random_state=rng),
-    "Weibull xi=-2.5": lambda rng, n: gev_rvs(-2.5, 0, 1, size=n, random_state=rng),
+    "Weibull xi=-1.3": lambda rng, n: gev_rvs(-1.3, 0, 1, size=n, random_state=rng),
 }
 
 
