@@ -9,7 +9,7 @@ import numpy as np
 import torch
 from sklearn.base import BaseEstimator, _fit_context
 from sklearn.utils import check_random_state
-from sklearn.utils._param_validation import Interval
+from sklearn.utils._param_validation import Interval, StrOptions
 from sklearn.utils.validation import check_is_fitted
 
 from roacert.exceptions import SystemShapeError
@@ -24,6 +24,9 @@ _JITTER = 1e-6
 _INIT_HIGHER = 1e-2
 # Default training radius, as a multiple of the linearization ellipsoid's radius.
 _RADIUS_FACTOR = 1.25
+# Level objective: training radius factor, share of states near the origin.
+_LEVEL_RADIUS_FACTOR = 1.5
+_NEAR_SHARE = 0.2
 
 
 def monomial_exponents(dim, degree):
@@ -94,6 +97,18 @@ def _gram(L, jitter, tau):
     return tau * S / torch.trace(S)
 
 
+def _level_gram(P, K, L):
+    """``T^T blockdiag(P, L L^T + 1e-9 I) T`` with ``T = [[I, K], [0, I]]``."""
+    dim, m_hi = K.shape
+    eye_hi = torch.eye(m_hi, dtype=K.dtype, device=K.device)
+    top = torch.cat((torch.eye(dim, dtype=K.dtype, device=K.device), K), dim=1)
+    bottom = torch.cat((torch.zeros(m_hi, dim, dtype=K.dtype, device=K.device), eye_hi), dim=1)
+    T = torch.cat((top, bottom), dim=0)
+    Lt = torch.tril(L)
+    D = torch.block_diag(P, Lt @ Lt.T + 1e-9 * eye_hi)
+    return T.T @ D @ T
+
+
 def _linearization_level(system, P, n_dirs, generator, dtype):
     """Smallest level ``x^T P x`` where ``Vdot_P >= 0`` along random rays (inf if none).
 
@@ -124,9 +139,19 @@ class DictGramLyapunov(BaseEstimator):
     ``V(x) = z(x)^T Q z(x)`` where ``z(x)`` lists every monomial of the state
     of degree 1 to ``degree`` (no constant, so ``V(0) = 0``) and ``Q`` is
     symmetric positive definite by construction. ``fit`` trains ``Q`` by
-    gradient descent (Adam) on the hinge loss of the strict decrease
-    condition, ``mean(max(0, Vdot / V + eps))`` over sampled states (the paper's
-    hinge on ``Vdot + eps V``, divided by ``V > 0`` so that it is scale free).
+    gradient descent (Adam) on one of two objectives:
+
+    * ``objective="level"`` (default): maximise the sampled area of a sublevel
+      set ``{V <= c}`` (``c`` trained too) under a penalty on the decrease
+      condition inside it, ``- mean(s) + violation_weight * mean(max(0, Vdot / V
+      + eps) s)`` with the soft indicator ``s = sigmoid((c - V) / (softness
+      c))``. The quadratic part of ``V`` is held at the linearization
+      quadratic, so ``Vdot < 0`` near the origin whatever the higher-order
+      terms are.
+    * ``objective="hinge"``: the paper's hinge loss of the strict decrease
+      condition alone, ``mean(max(0, Vdot / V + eps))`` over sampled states
+      (the hinge on ``Vdot + eps V``, divided by ``V > 0`` so that it is scale
+      free). It does not push the level set outward.
 
     Parameters
     ----------
@@ -134,17 +159,29 @@ class DictGramLyapunov(BaseEstimator):
         Largest monomial degree in ``z``; ``V`` is then a polynomial of degree
         ``2 * degree``. The dictionary has ``C(dim + degree, degree) - 1``
         entries, so keep ``degree=1`` (a quadratic ``V``) in high dimension.
-    eps : float, default=0.1
-        Margin of the decrease condition ``Vdot + eps V <= 0``.
+    objective : {"level", "hinge"}, default="level"
+        Training loss, see above.
+    eps : float, default=None
+        Margin of the decrease condition ``Vdot + eps V <= 0``. None: 0 for
+        ``objective="level"``, 0.1 for ``"hinge"``.
     n_samples : int, default=4096
-        Training states, drawn once, uniformly in the ball of radius
-        ``sample_radius``.
+        Training states, drawn once. ``"hinge"``: uniformly in the ball of
+        radius ``sample_radius``. ``"level"``: 80 % uniformly in that ball
+        (they measure the area), 20 % at log-uniform radii in
+        ``[1e-3, 1e-1] * sample_radius`` (they see violations near the origin).
     sample_radius : float, default=None
-        Radius of the training ball. None: ``1.25`` times the largest radius
-        of the ellipsoid ``{x^T P x <= rho_lin}``, where ``P`` solves the
-        Lyapunov equation of the linearization and ``rho_lin`` is a ray-sampled
+        Radius of the training ball. None: a multiple (``1.25`` for
+        ``"hinge"``, ``1.5`` for ``"level"``) of the largest radius of the
+        ellipsoid ``{x^T P x <= rho_lin}``, where ``P`` solves the Lyapunov
+        equation of the linearization and ``rho_lin`` is a ray-sampled
         estimate of the level that ``x^T P x`` certifies (``1`` if every ray
-        decreases, as for a linear system).
+        decreases, as for a linear system). With ``"level"`` the trained set
+        cannot outgrow this ball: if ``level_area_share_`` is close to 1,
+        refit with a larger radius.
+    violation_weight : float, default=300.0
+        Weight of the decrease penalty of ``objective="level"``.
+    softness : float, default=0.05
+        Relative width of the soft indicator of ``objective="level"``.
     n_iter : int, default=1000
         Adam steps (full batch). Training stops early if the loss reaches 0.
     learning_rate : float, default=1e-2
@@ -163,7 +200,13 @@ class DictGramLyapunov(BaseEstimator):
     sample_radius_ : float
         Radius of the training ball actually used.
     loss_curve_ : list of float
-        Hinge loss at each step, before the update.
+        Loss at each step, before the update.
+    level_ : float
+        ``"level"``: the trained level ``c`` (a starting point for a level
+        search; the certified level is found by a certifier). ``"hinge"``: nan.
+    level_area_share_ : float
+        ``"level"``: share of the uniform training states with ``V <= c`` at
+        the end. ``"hinge"``: nan.
     n_iter_ : int
         Steps run.
 
@@ -187,8 +230,15 @@ class DictGramLyapunov(BaseEstimator):
     * The training states are drawn once and reused, so a step is a
       deterministic full-batch Adam step and ``fit`` is reproducible.
 
-    The loss does not maximise the certified level directly; the fitted
-    ``V`` is only a candidate, to be certified.
+    ``objective="level"`` (our addition, not in the paper) parametrises
+    ``Q = T^T blockdiag(P, L L^T + 1e-9 I) T`` with ``T = [[I, K], [0, I]]``:
+    ``V = (x + K z_hi)^T P (x + K z_hi) + z_hi^T L L^T z_hi`` is positive
+    definite for every ``K`` and ``L``, and its quadratic part is ``x^T P x``
+    with ``A^T P + P A = -I``. ``K`` starts at 0, ``L L^T`` at ``0.01 trace(P) /
+    dim * I``, ``c`` at ``rho_lin``.
+
+    Neither loss maximises the certified level exactly; the fitted ``V`` is
+    only a candidate, to be certified.
 
     Examples
     --------
@@ -201,11 +251,14 @@ class DictGramLyapunov(BaseEstimator):
 
     _parameter_constraints = {
         "degree": [Interval(Integral, 1, None, closed="left")],
-        "eps": [Interval(Real, 0, None, closed="left")],
+        "objective": [StrOptions({"level", "hinge"})],
+        "eps": [Interval(Real, 0, None, closed="left"), None],
         "n_samples": [Interval(Integral, 1, None, closed="left")],
         "sample_radius": [Interval(Real, 0, None, closed="neither"), None],
         "n_iter": [Interval(Integral, 1, None, closed="left")],
         "learning_rate": [Interval(Real, 0, None, closed="neither")],
+        "violation_weight": [Interval(Real, 0, None, closed="left")],
+        "softness": [Interval(Real, 0, None, closed="neither")],
         "random_state": ["random_state"],
         "dtype": [torch.dtype],
     }
@@ -214,20 +267,26 @@ class DictGramLyapunov(BaseEstimator):
         self,
         *,
         degree=2,
-        eps=0.1,
+        objective="level",
+        eps=None,
         n_samples=4096,
         sample_radius=None,
         n_iter=1000,
         learning_rate=1e-2,
+        violation_weight=300.0,
+        softness=0.05,
         random_state=None,
         dtype=torch.float64,
     ):
         self.degree = degree
+        self.objective = objective
         self.eps = eps
         self.n_samples = n_samples
         self.sample_radius = sample_radius
         self.n_iter = n_iter
         self.learning_rate = learning_rate
+        self.violation_weight = violation_weight
+        self.softness = softness
         self.random_state = random_state
         self.dtype = dtype
 
@@ -258,18 +317,28 @@ class DictGramLyapunov(BaseEstimator):
         seed = int(rng.randint(np.iinfo(np.int32).max))
         gen = torch.Generator().manual_seed(seed)
 
+        level = self.objective == "level"
+        eps = float(self.eps) if self.eps is not None else (0.0 if level else 0.1)
         if self.sample_radius is None:
             rho_lin = _linearization_level(system, P, 256, gen, dtype)
             if not np.isfinite(rho_lin):
                 rho_lin = 1.0
-            radius = _RADIUS_FACTOR * float(np.sqrt(rho_lin / np.linalg.eigvalsh(P)[0]))
+            factor = _LEVEL_RADIUS_FACTOR if level else _RADIUS_FACTOR
+            radius = factor * float(np.sqrt(rho_lin / np.linalg.eigvalsh(P)[0]))
         else:
             radius = float(self.sample_radius)
+            rho_lin = radius**2 * float(np.linalg.eigvalsh(P)[0]) / _LEVEL_RADIUS_FACTOR**2
 
         # Uniform states in the ball: Gaussian directions, radius ~ R U^(1/dim).
+        n_uniform = self.n_samples
+        if level:
+            n_uniform = max(1, int(round((1.0 - _NEAR_SHARE) * self.n_samples)))
         d = torch.randn(self.n_samples, dim, generator=gen, dtype=dtype)
         d = d / d.norm(dim=1, keepdim=True)
         r = radius * torch.rand(self.n_samples, 1, generator=gen, dtype=dtype) ** (1.0 / dim)
+        if level and n_uniform < self.n_samples:
+            u = torch.rand(self.n_samples - n_uniform, 1, generator=gen, dtype=dtype)
+            r[n_uniform:] = radius * 10.0 ** (-3.0 + 2.0 * u)
         X = d * r
         parent_t = torch.as_tensor(parent)
         last_t = torch.as_tensor(last)
@@ -285,31 +354,65 @@ class DictGramLyapunov(BaseEstimator):
         z, w = torch.func.jvp(lambda y: _monomials(y, parent_t, last_t), (X,), (fx.detach(),))
         z, w = z.detach(), w.detach()
 
-        S0 = np.eye(m) * (_INIT_HIGHER * np.trace(P) / dim)
-        S0[:dim, :dim] = P
-        tau = float(np.trace(S0))
-        L = torch.tensor(np.linalg.cholesky(S0), dtype=dtype, requires_grad=True)
-        opt = torch.optim.Adam([L], lr=self.learning_rate)
         loss_curve = []
         n_done = 0
-        for _ in range(self.n_iter):
-            Q = _gram(L, _JITTER, tau)
-            zQ = z @ Q
-            v = (zQ * z).sum(dim=1)
-            vdot = 2.0 * (zQ * w).sum(dim=1)
-            # Hinge on the decay ratio: scale free, so states near the origin (where
-            # the quadratic block alone decides) weigh as much as distant ones.
-            loss = torch.relu(vdot / v + self.eps).mean()
-            loss_curve.append(float(loss.detach()))
-            if loss_curve[-1] == 0.0:
-                break
-            opt.zero_grad()
-            loss.backward()
-            opt.step()
-            n_done += 1
+        self.level_ = float("nan")
+        self.level_area_share_ = float("nan")
+        if level:
+            Pt = torch.tensor(np.array(P), dtype=dtype)
+            K = torch.zeros(dim, m - dim, dtype=dtype, requires_grad=True)
+            L = torch.tensor(np.eye(m - dim) * np.sqrt(_INIT_HIGHER * np.trace(P) / dim),
+                             dtype=dtype, requires_grad=True)
+            logc = torch.tensor(float(np.log(rho_lin)), dtype=dtype, requires_grad=True)
+            opt = torch.optim.Adam([K, L, logc], lr=self.learning_rate)
 
-        with torch.no_grad():
-            Q = _gram(L, _JITTER, tau).to(torch.float64).cpu().numpy()
+            def gram():
+                return _level_gram(Pt, K, L)
+
+            for _ in range(self.n_iter):
+                Q = gram()
+                zQ = z @ Q
+                v = (zQ * z).sum(dim=1)
+                vdot = 2.0 * (zQ * w).sum(dim=1)
+                c = torch.exp(logc)
+                s = torch.sigmoid((c - v) / (self.softness * c))
+                area = s[:n_uniform].mean()
+                loss = -area + self.violation_weight * (torch.relu(vdot / v + eps) * s).mean()
+                loss_curve.append(float(loss.detach()))
+                opt.zero_grad()
+                loss.backward()
+                opt.step()
+                n_done += 1
+            with torch.no_grad():
+                Q = gram()
+                v = ((z[:n_uniform] @ Q) * z[:n_uniform]).sum(dim=1)
+                c = float(torch.exp(logc))
+                self.level_ = c
+                self.level_area_share_ = float((v <= c).to(dtype).mean())
+                Q = Q.to(torch.float64).cpu().numpy()
+        else:
+            S0 = np.eye(m) * (_INIT_HIGHER * np.trace(P) / dim)
+            S0[:dim, :dim] = P
+            tau = float(np.trace(S0))
+            L = torch.tensor(np.linalg.cholesky(S0), dtype=dtype, requires_grad=True)
+            opt = torch.optim.Adam([L], lr=self.learning_rate)
+            for _ in range(self.n_iter):
+                Q = _gram(L, _JITTER, tau)
+                zQ = z @ Q
+                v = (zQ * z).sum(dim=1)
+                vdot = 2.0 * (zQ * w).sum(dim=1)
+                # Hinge on the decay ratio: scale free, so states near the origin (where
+                # the quadratic block alone decides) weigh as much as distant ones.
+                loss = torch.relu(vdot / v + eps).mean()
+                loss_curve.append(float(loss.detach()))
+                if loss_curve[-1] == 0.0:
+                    break
+                opt.zero_grad()
+                loss.backward()
+                opt.step()
+                n_done += 1
+            with torch.no_grad():
+                Q = _gram(L, _JITTER, tau).to(torch.float64).cpu().numpy()
         Q = 0.5 * (Q + Q.T)
         self.Q_ = Q
         self.exponents_ = exps
