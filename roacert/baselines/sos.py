@@ -234,7 +234,7 @@ def candidate_polynomial(V, dim=None):
         out = {}
         for i in range(n):
             for j in range(n):
-                e = tuple(np.add(_unit(n, i), _unit(n, j)))
+                e = tuple(int(k) for k in np.add(_unit(n, i), _unit(n, j)))
                 out[e] = out.get(e, 0.0) + float(P[i, j])
         return out
     if isinstance(V, PolynomialLyapunov):
