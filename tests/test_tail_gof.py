@@ -33,6 +33,11 @@ def test_estimator_never_calls_scipy_edf_tests(monkeypatch):
         GEVTailEstimator(gof=gof, n_gof_bootstrap=19, random_state=0).fit(x)
 
 
+def test_default_statistic_is_anderson_darling():
+    # The most powerful measured (see the GEVTailEstimator docstring for the figures).
+    assert GEVTailEstimator().gof == "ad"
+
+
 def test_gof_pvalues_shares_refits_with_gof_pvalue():
     x = gev_rvs(-0.4, 0.0, 1.0, size=80, random_state=1)
     fit = gev_fit(x)
@@ -67,8 +72,8 @@ def test_calibrated_pvalues_uniform_under_h0():
 
 @pytest.mark.slow
 def test_default_statistic_detects_two_basin_mixture():
-    # Power of the default (CvM) against a 0.7/0.3 mixture of two GEV populations
-    # at n = 100, measured 0.8-0.9 by benchmarks/coverage.py; require more than
+    # Power of the default (AD) against a 0.7/0.3 mixture of two GEV populations
+    # at n = 100, measured 0.98 by benchmarks/coverage.py --quick; require more than
     # half the rejections out of 40 (a binomial(40, 0.8) count is >= 21 with
     # probability > 1 - 1e-5).
     rng = np.random.default_rng(11)

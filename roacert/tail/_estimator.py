@@ -46,9 +46,15 @@ class GEVTailEstimator(DensityMixin, BaseEstimator):
         excludes it; without one, a rejected fit gives ``inf``), or ``"bootstrap"``, the paper's non-parametric percentile
         bootstrap, **kept only to reproduce the paper: it under-covers** (Bickel and
         Freedman 1981; 0.79 for a nominal 0.99 at ``xi = -0.7``).
-    gof : {"cvm", "ks", "ad"}, default="cvm"
-        Goodness-of-fit statistic: Cramer-von Mises, Kolmogorov-Smirnov or
-        Anderson-Darling, calibrated by a parametric bootstrap.
+    gof : {"ad", "cvm", "ks"}, default="ad"
+        Goodness-of-fit statistic: Anderson-Darling, Cramer-von Mises or
+        Kolmogorov-Smirnov, calibrated by a parametric bootstrap. Anderson-Darling
+        is the default because it was the most powerful measured: at n = 100 and
+        the 5% level (``python benchmarks/coverage.py --quick --only gof --reps
+        120``) mean power over five alternatives (two-population mixture, rare
+        higher basin, dithered basins, Frechet ``xi = 0.2``, Weibull ``xi = -1.3``)
+        was 0.75 (AD), 0.72 (CvM), 0.68 (KS), with size 0.04-0.09 for all three
+        under GEV and Gumbel data.
     gof_level : float, default=0.05
         ``gof_passed_`` is ``gof_pvalue_ >= gof_level``.
     n_gof_bootstrap : int, default=199
@@ -184,7 +190,7 @@ class GEVTailEstimator(DensityMixin, BaseEstimator):
         *,
         confidence=0.99,
         method="combined",
-        gof="cvm",
+        gof="ad",
         gof_level=0.05,
         n_gof_bootstrap=199,
         n_bootstrap=1000,
