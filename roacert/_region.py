@@ -20,6 +20,16 @@ so that ``V(x) ~ |y|^2`` near the origin and level sets look like spheres. This 
 fixed linear change of variables: it changes how fast chains move, not what they
 search.
 
+Closed-form paths. When the candidate exposes ``quadratic_form()`` (``V = x^T P x``,
+e.g. :class:`~roacert.lyapunov.QuadraticLyapunov`) the retraction is an exact radial
+scaling and ``grad Vdot = 2 P f + J_f^T (2 P x)`` needs one vector-Jacobian product
+through ``f`` instead of a double backward pass. When the system also exposes
+``linear_part()`` (``f = M x``, :class:`~roacert.systems.LinearSystem`), ``q`` is a
+ratio of two quadratic forms in ``y`` and one step costs a single
+``(batch, dim) x (dim, 2 dim)`` matrix product for value, gradient, normal and
+retraction together. ``structure="none"`` forces automatic differentiation (the
+reference, used by the tests to check the closed forms).
+
 The region is assumed star-shaped with respect to the origin: along each ray the
 first crossing of ``V = rho`` bounds the region. Along each start ray the value of
 ``V`` is checked to increase up to the crossing; a violation is counted in
@@ -40,9 +50,14 @@ from roacert.exceptions import (
 )
 from roacert.lyapunov import lie_derivative
 
-__all__ = ["Region", "REGION_KINDS", "preconditioner", "resolve_dtype"]
+__all__ = ["Region", "REGION_KINDS", "STRUCTURES", "preconditioner", "resolve_dtype"]
 
 REGION_KINDS = ("sublevel", "boundary")
+STRUCTURES = ("auto", "none")
+
+# Grid-march evaluations of V are done in slices of at most this many scalars
+# (rows x dim), so that 4096 chains in 2000 dimensions do not need gigabytes.
+_MARCH_ELEMENTS = 1 << 24
 
 # Sublevel chains are kept at V >= _FLOOR * rho so that q = Vdot / V stays well
 # conditioned; the excluded core {V < _FLOOR * rho} is covered by the limit of q at
@@ -82,6 +97,15 @@ def _hessian_at_origin(V, dim):
     return H.detach().numpy()
 
 
+def _hook(obj, name):
+    """Result of an optional structure hook (``quadratic_form``, ``linear_part``)."""
+    method = getattr(obj, name, None)
+    if not callable(method):
+        return None
+    out = method()
+    return None if out is None else np.asarray(out, dtype=float)
+
+
 def preconditioner(V, dim):
     """Whitening matrix ``T`` (numpy, float64) with ``x = T @ y``.
 
@@ -118,22 +142,71 @@ class Region:
         Whitening matrix ``T`` (``x = y @ T.T``); identity if None.
     dtype : torch.dtype
     device : str or torch.device
+    structure : {"auto", "none"}, default="auto"
+        ``"auto"`` uses the closed-form paths of the module docstring when ``V``
+        exposes ``quadratic_form()`` (and ``system`` exposes ``linear_part()``);
+        ``"none"`` always differentiates by autograd.
+
+    Attributes
+    ----------
+    path : {"linear-quadratic", "quadratic", "autograd"}
+        How :meth:`evaluate` computes ``q`` and its gradient.
     """
 
     def __init__(self, system, V, rho, kind="sublevel", transform=None,
-                 dtype=torch.float64, device="cpu"):
+                 dtype=torch.float64, device="cpu", structure="auto"):
         if kind not in REGION_KINDS:
             raise ValueError(f"region must be one of {REGION_KINDS}, got {kind!r}")
+        if structure not in STRUCTURES:
+            raise ValueError(f"structure must be one of {STRUCTURES}, got {structure!r}")
         self.system = system
         self.V = V
         self.rho = float(rho)
         self.kind = kind
         self.dim = int(system.dim)
-        self.dtype = dtype
+        self.dtype = resolve_dtype(dtype)
         self.device = torch.device(device)
+        self.structure = structure
         T = np.eye(self.dim) if transform is None else np.asarray(transform, dtype=float)
-        self.T = torch.as_tensor(T, dtype=dtype, device=self.device)
+        self._T_np = T
+        self.T = torch.as_tensor(T, dtype=self.dtype, device=self.device)
         self.n_non_star_rays = 0
+        self._reference = None
+        self.path = "autograd"
+        P = _hook(V, "quadratic_form") if structure == "auto" else None
+        if P is not None and P.shape == (self.dim, self.dim):
+            M = _hook(system, "linear_part")
+            Py = T.T @ P @ T
+            Py = 0.5 * (Py + Py.T)
+            self._Py = self._tensor(Py)
+            if M is not None and M.shape == (self.dim, self.dim):
+                # q = (y Wy y) / (y Py y): one GEMM gives value, gradient and normal
+                Wy = T.T @ (M.T @ P + P @ M) @ T
+                self._PW = self._tensor(np.hstack([Py, 0.5 * (Wy + Wy.T)]))
+                self.path = "linear-quadratic"
+            else:
+                # y -> [x | x P] in one GEMM; grad Vdot = 2 P f + J^T (2 P x)
+                self._TP = self._tensor(np.hstack([T.T, T.T @ P]))
+                self._P = self._tensor(P)
+                self.path = "quadratic"
+
+    def _tensor(self, a):
+        return torch.tensor(np.array(a, dtype=float), dtype=self.dtype, device=self.device)
+
+    def reference(self):
+        """The same region in float64 with autograd evaluation (the exact re-check)."""
+        if self.dtype == torch.float64 and self.structure == "none":
+            return self
+        if self._reference is None:
+            self._reference = Region(self.system, self.V, self.rho, kind=self.kind,
+                                     transform=self._T_np, dtype=torch.float64,
+                                     device=self.device, structure="none")
+        return self._reference
+
+    def __getstate__(self):
+        state = dict(self.__dict__)
+        state["_reference"] = None
+        return state
 
     # ------------------------------------------------------------------ geometry
     @property
@@ -148,6 +221,8 @@ class Region:
     def value(self, y):
         """``V`` at whitened points (no graph)."""
         with torch.no_grad():
+            if self.path != "autograd":
+                return ((y @ self._Py) * y).sum(dim=1)
             v = self.V(self.to_x(y))
         return v
 
@@ -171,7 +246,17 @@ class Region:
         normal : tensor of shape (batch, dim) or None
             Unit outward normal ``grad_y V / |grad_y V|`` of the level set through
             each point (used by :meth:`project`).
+
+        Raises
+        ------
+        NonFiniteValueError
+            If ``f`` or ``V`` gives NaN or inf at one of the points; the message
+            names the state.
         """
+        if self.path == "linear-quadratic":
+            return self._from_products(y, y @ self._PW, need_grad)
+        if self.path == "quadratic":
+            return self._evaluate_quadratic(y, need_grad)
         y = y.detach().requires_grad_(True)
         with torch.enable_grad():
             x = self.to_x(y)
@@ -187,15 +272,101 @@ class Region:
                     min=torch.finfo(self.dtype).tiny)
         q = q.detach()
         v = v.detach()
-        if not torch.all(torch.isfinite(q)):
-            bad = int(torch.nonzero(~torch.isfinite(q))[0, 0])
-            xb = self.to_x(y.detach()[bad]).cpu().numpy()
-            raise NonFiniteValueError(
-                f"V or its Lie derivative is not finite at x = {np.array2string(xb, precision=4)}"
-                f" (V = {float(v[bad]):.4g}, Vdot = {float(vdot[bad]):.4g}); check that f and V"
-                " are finite on the level set and that V > 0 away from the origin."
-            )
+        self._check_finite(y.detach(), q, v, vdot.detach(), grad)
         return q, grad, v, normal
+
+    def _check_finite(self, y, q, v, vdot, grad=None):
+        ok = torch.isfinite(q)
+        if grad is not None:
+            ok = ok & torch.isfinite(grad).all(dim=1)
+        if not bool(torch.all(ok)):
+            bad = int(torch.nonzero(~ok)[0, 0])
+            xb = self.to_x(y[bad]).cpu().numpy()
+            what = "gradient of " if bool(torch.isfinite(q[bad])) else ""
+            raise NonFiniteValueError(
+                f"The {what}V or its Lie derivative is not finite at x = "
+                f"{np.array2string(xb, precision=4)} (V = {float(v[bad]):.4g}, Vdot = "
+                f"{float(vdot[bad]):.4g}); check that f and V are finite on the level set and"
+                " that V > 0 away from the origin."
+            )
+
+    def _from_products(self, y, Z, need_grad):
+        """Linear-quadratic path: ``Z = y @ [Py | Wy]`` gives everything."""
+        n = self.dim
+        Z1, Z2 = Z[:, :n], Z[:, n:]
+        v = (y * Z1).sum(dim=1)
+        vdot = (y * Z2).sum(dim=1)
+        q = vdot / v if self.kind == "sublevel" else vdot
+        grad = normal = None
+        if need_grad:
+            if self.kind == "sublevel":
+                grad = (Z2 - q[:, None] * Z1) * (2.0 / v)[:, None]
+            else:
+                grad = 2.0 * Z2
+            normal = Z1 / torch.linalg.vector_norm(Z1, dim=1, keepdim=True).clamp(
+                min=torch.finfo(self.dtype).tiny)
+        self._check_finite(y, q, v, vdot, grad)
+        return q, grad, v, normal
+
+    def _evaluate_quadratic(self, y, need_grad):
+        """Quadratic V, general f: one forward pass of f and one VJP."""
+        n = self.dim
+        y = y.detach()
+        X = y @ self._TP
+        x, xP = X[:, :n], X[:, n:]
+        v = (x * xP).sum(dim=1)
+        with torch.enable_grad():
+            xg = x.detach().requires_grad_(need_grad)
+            fx = self.system(xg)
+            if not isinstance(fx, torch.Tensor) or fx.shape != x.shape:
+                # the reference path raises the descriptive SystemShapeError
+                lie_derivative(self.system, self.V, x)
+            vdot = 2.0 * (xP * fx.detach()).sum(dim=1)
+            q = vdot / v if self.kind == "sublevel" else vdot
+            grad = normal = None
+            if need_grad:
+                (jtp,) = torch.autograd.grad(fx, xg, grad_outputs=2.0 * xP)
+                gvd = 2.0 * (fx.detach() @ self._P) + jtp
+                gq = (gvd - (2.0 * q)[:, None] * xP) / v[:, None] if self.kind == "sublevel" \
+                    else gvd
+                G = torch.cat([gq, xP]) @ self.T
+                grad, gv = G[: y.shape[0]], G[y.shape[0]:]
+                normal = gv / torch.linalg.vector_norm(gv, dim=1, keepdim=True).clamp(
+                    min=torch.finfo(self.dtype).tiny)
+        self._check_finite(y, q, v, vdot, grad)
+        return q, grad, v, normal
+
+    def _radial_scale(self, v):
+        """Exact scale factors of the retraction for a quadratic ``V`` (None: no move)."""
+        rho = self.rho
+        tiny = torch.finfo(self.dtype).tiny
+        if self.kind == "boundary":
+            return torch.sqrt(rho / v.clamp(min=tiny))
+        outside = v > rho
+        core = v < _FLOOR * rho
+        if not bool(torch.any(outside | core)):
+            return None
+        target = torch.where(core, torch.full_like(v, _FLOOR * rho),
+                             torch.where(outside, torch.full_like(v, rho), v))
+        return torch.sqrt(target / v.clamp(min=tiny))
+
+    def retract_evaluate(self, y, need_grad=True):
+        """:meth:`retract` then :meth:`evaluate`, fused when the path allows it.
+
+        Returns
+        -------
+        y, q, grad, v, normal
+        """
+        if self.path == "linear-quadratic":
+            Z = y @ self._PW
+            v = (y * Z[:, : self.dim]).sum(dim=1)
+            s = self._radial_scale(v)
+            if s is not None:
+                y = y * s[:, None]
+                Z = Z * s[:, None]
+            return (y,) + self._from_products(y, Z, need_grad)
+        y = self.retract(y)
+        return (y,) + self.evaluate(y, need_grad=need_grad)
 
     def radial_crossing(self, u, n_march=48, max_doublings=40):
         """Distance ``s`` along unit whitened directions ``u`` to the first ``V = rho``.
@@ -208,7 +379,7 @@ class Region:
         rho = self.rho
         n = u.shape[0]
         with torch.no_grad():
-            v1 = self.V(self.to_x(u))
+            v1 = self.value(u)
             if torch.any(v1 <= 0) or not torch.all(torch.isfinite(v1)):
                 bad = int(torch.nonzero(~(v1 > 0))[0, 0])
                 xb = self.to_x(u[bad]).cpu().numpy()
@@ -216,6 +387,9 @@ class Region:
                     f"V(x) = {float(v1[bad]):.4g} <= 0 at x = {np.array2string(xb, precision=4)}:"
                     " the candidate must be positive away from the origin."
                 )
+            if self.path != "autograd":
+                # V(s u) = s^2 V(u): the crossing is exact
+                return torch.sqrt(rho / v1)
             # locally quadratic guess, then enlarge until every ray has crossed
             s_hi = torch.sqrt(rho / v1) * 2.0
             for _ in range(max_doublings):
@@ -236,8 +410,11 @@ class Region:
             grid = torch.linspace(0.0, 1.0, n_march + 1, dtype=self.dtype,
                                   device=self.device)[1:]
             s_grid = s_hi[:, None] * grid[None, :]
-            pts = u[:, None, :] * s_grid[:, :, None]
-            vg = self.V(self.to_x(pts.reshape(-1, self.dim))).reshape(n, n_march)
+            rows = max(1, _MARCH_ELEMENTS // (n_march * self.dim))
+            vg = torch.cat([
+                self.V(self.to_x((u[i:i + rows, None, :] * s_grid[i:i + rows, :, None])
+                                 .reshape(-1, self.dim))).reshape(-1, n_march)
+                for i in range(0, n, rows)])
             above = vg >= rho
             first = torch.argmax(above.to(torch.int8), dim=1)
             lo = torch.where(first > 0, s_grid.gather(1, (first - 1).clamp(min=0)[:, None])[:, 0],
@@ -275,6 +452,9 @@ class Region:
         are pushed out to ``V = _FLOOR * rho``.
         """
         rho = self.rho
+        if self.path != "autograd":
+            s = self._radial_scale(self.value(y))
+            return y if s is None else y * s[:, None]
         with torch.no_grad():
             v = self.V(self.to_x(y))
         if self.kind == "boundary":
@@ -325,6 +505,49 @@ class Region:
             on_boundary = (v >= self.rho * (1 - 1e-9))[:, None] & (dn > 0)
             dn = torch.where(on_boundary, dn, torch.zeros_like(dn))
         return d - dn * normal
+
+    def check_bounded(self, y, radius, factor=1e4):
+        """Raise if the level set is unbounded along the rays through ``y``.
+
+        Chains that climb ``q`` on a candidate that is not radially unbounded
+        drift along directions where ``V`` stays below ``rho``. For each ray through
+        a row of ``y`` the first crossing of ``V = rho`` is searched out to
+        ``factor * radius`` (``radius``: the typical distance of the region's
+        boundary, e.g. the median start radius; whitened coordinates, where the
+        level sets are spheres near the origin).
+
+        Raises
+        ------
+        UnboundedLevelSetError
+            Naming the state, when some ray does not cross the level within that
+            distance. Quadratic candidates (bounded level sets) are not checked.
+        """
+        if self.path != "autograd":
+            return
+        r = torch.linalg.vector_norm(y, dim=1)
+        keep = r > 0
+        if not bool(torch.any(keep)):
+            return
+        y, r = y[keep], r[keep]
+        u = y / r[:, None]
+        limit = float(factor) * float(radius)
+        with torch.no_grad():
+            s_hi = r.clamp(min=float(radius))
+            while True:
+                crossed = self.V(self.to_x(u * s_hi[:, None])) >= self.rho
+                if bool(torch.all(crossed)):
+                    return
+                if bool(torch.any(~crossed & (s_hi >= limit))):
+                    break
+                s_hi = torch.where(crossed, s_hi, torch.clamp(s_hi * 4.0, max=limit))
+        bad = int(torch.nonzero(~crossed & (s_hi >= limit))[0, 0])
+        xb = self.to_x(y[bad]).cpu().numpy()
+        raise UnboundedLevelSetError(
+            f"A chain at x = {np.array2string(xb, precision=3)} escaped along a ray where V "
+            f"stays below rho = {self.rho:.6g} out to {factor:.3g} times the typical radius "
+            "of the region: the level set is not bounded. Use a radially unbounded candidate "
+            "or a smaller level."
+        )
 
     def verify_counterexample(self, y):
         """Exact float64 re-check of a candidate counterexample.

@@ -80,6 +80,21 @@ class QuadraticLyapunov:
     def __call__(self, x):
         return ((x @ self._P.get(x)) * x).sum(dim=-1)
 
+    def quadratic_form(self):
+        """Structure hook: ``P`` when ``V(x) = x^T P x`` exactly, else None.
+
+        The sampler's geometry uses it for closed-form values, gradients and an exact
+        radial retraction (``V`` is homogeneous of degree 2). A subclass that
+        overrides ``__call__`` returns None and is differentiated by autograd.
+
+        Returns
+        -------
+        P : ndarray of shape (dim, dim) or None
+        """
+        if type(self).__call__ is not QuadraticLyapunov.__call__:
+            return None
+        return self.P
+
     def hessian_at_origin(self):
         """Hessian of ``V`` at the origin, ``2 P``.
 

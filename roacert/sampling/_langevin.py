@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import copy
+import math
 from dataclasses import dataclass, field
 from numbers import Integral, Real
 
 import numpy as np
 import torch
+from joblib import Parallel, delayed
 from sklearn.base import BaseEstimator
 from sklearn.utils import check_random_state
 from sklearn.utils._param_validation import Interval, StrOptions
@@ -38,11 +41,21 @@ class SampleResult:
     counterexample : ndarray of shape (dim,) or None
         A state with ``0 < V(x) <= rho`` and ``Vdot(x) >= 0``, re-checked in float64.
     n_steps_run : int
-        Steps actually run (smaller than planned after an early exit).
+        Steps actually run by the longest chunk (smaller than planned after an
+        early exit).
     n_evaluations : int
         Number of evaluations of the monitored quantity (chains x steps).
     diagnostics : dict
-        Scale estimates and geometry counters.
+        Scale estimates (medians over chunks), geometry counters, the evaluation
+        ``path`` and the chunk layout (``n_chunks``, ``chunk_sizes``).
+
+    Notes
+    -----
+    ``values``, ``local_maxima``, ``states`` and ``max_observed`` are computed by
+    the float64 reference evaluation (automatic differentiation of the user's
+    ``f`` and ``V`` in the original coordinates), whatever the sampler's dtype and
+    evaluation path: what the tail statistics and the certifier read never
+    depends on float32 rounding or on a closed-form shortcut.
     """
 
     values: np.ndarray
@@ -56,6 +69,11 @@ class SampleResult:
     diagnostics: dict = field(default_factory=dict)
 
 
+# Approximate number of (chunk, dim) working tensors one chunk holds at once; used
+# by ``chunk_size="auto"`` to turn ``memory_budget`` into a chunk size.
+_WORKSET = 24
+
+
 class LangevinSampler(BaseEstimator):
     """Batched projected Langevin chains that climb the monitored quantity.
 
@@ -63,8 +81,9 @@ class LangevinSampler(BaseEstimator):
 
     ``y <- Retract(y + eta * Proj(grad q(y)) + sqrt(2 T eta) * Proj(xi))``
 
-    on all chains at once, followed by an annealing of the temperature to zero and a
-    greedy polishing phase so that chain end-values sit at local maxima.
+    on all chains of a chunk at once (one batched tensor program, no loop over
+    chains), followed by an annealing of the temperature to zero and a greedy
+    polishing phase so that chain end-values sit at local maxima.
 
     Parameters
     ----------
@@ -84,9 +103,20 @@ class LangevinSampler(BaseEstimator):
     n_polish_steps : int, default=1000
         Largest number of greedy ascent steps after the Langevin phase, with a
         per-chain step that grows on success and halves on failure (monotone,
-        scale free). Stops early once no chain gains more than ``1e-13`` of the
-        monitored quantity's scale in 25 steps among the chains in the top decile
-        (those the tail bound reads).
+        scale free). Stops early once no chain of the top decile (those the tail
+        bound reads) gained more than ``polish_tol`` in 25 steps.
+    polish_tol : float, default=1e-10
+        Early-stop tolerance of the polishing, relative to the spread of the
+        monitored quantity (and never below 4 units of roundoff of the dtype).
+        The dither moves each result about ``dither**2`` (1e-6 in float64) of that
+        spread below its local maximum, so gains far smaller than that change
+        nothing the tail fit sees.
+    polish_momentum : float in [0, 1), default=0.95
+        Heavy-ball momentum of the polishing steps, with restart: a rejected step
+        forgets the momentum, so every accepted step still increases ``q``. On the
+        dense 500-D linear benchmark, 400 steps with 0.95 bring the top decile of
+        the chains 600 times closer to the maximum than 1000 steps without
+        (relative gap 1e-9 instead of 7e-7). ``0`` is plain greedy ascent.
     grad_clip : float, default=10.0
         Largest norm of a chain's normalised gradient.
     reseed_every : int or None, default=None
@@ -104,21 +134,78 @@ class LangevinSampler(BaseEstimator):
         perturbation can land on it) with the power-law tail ``eps^a``,
         ``a <= (d + 1) / 2``, that the order-statistic bound assumes. The price is
         a bias of the bound of order ``dither**2`` times the curvature.
-        ``"auto"`` is 1e-3 for float64 and 3e-2 for float32 (the values must stay
-        resolvable in the dtype); ``0`` reports the polished values themselves.
+        ``"auto"`` is 1e-3 for float64 and 3e-2 for float32 (float32 chains only
+        locate a maximum to about ``sqrt(eps_32) = 3e-4`` of the radius); ``0``
+        reports the polished values themselves.
     precondition : bool, default=True
         Whiten by the Hessian of ``V`` at the origin, making level sets near-spheres.
     dtype : {"float64", "float32"}, default="float64"
+        Precision of the chains. With ``"float32"`` the chains run in single
+        precision (about twice the GEMM throughput) but every reported value is
+        re-evaluated in float64 by the reference path and every state re-projected
+        into the region in float64 (see :class:`SampleResult`); a counterexample
+        is always re-checked in float64.
     device : str, default="cpu"
+        Torch device of every tensor of the run (``"cuda"`` runs every step on the
+        GPU; the region must be built on the same device).
+    chunk_size : int or "auto", default="auto"
+        Chains are run in chunks of at most this many; each chunk is an
+        independent batched run with its own child seed. ``"auto"`` picks the
+        fewest equal chunks whose working set (about 24 tensors of shape
+        ``(chunk, dim)``) fits ``memory_budget``. The chunk layout depends on
+        ``n_chains``, ``dim``, ``dtype``, ``chunk_size`` and ``memory_budget``
+        only, never on ``n_jobs``, so results do not depend on the parallelism.
+    memory_budget : int, default=536870912
+        Bytes one chunk may use for its working tensors when
+        ``chunk_size="auto"`` (512 MiB).
+    n_jobs : int or None, default=None
+        Chunks run in parallel through :class:`joblib.Parallel`; ``None`` means 1
+        unless inside a :func:`joblib.parallel_config` context, whose backend
+        (``"loky"``, ``"threading"``, ``"dask"``, ``"ray"``, ...) is respected.
     random_state : int, RandomState instance or None, default=None
-        Seeds a local :class:`torch.Generator`; the global torch seed is never touched.
+        Draws one child seed per chunk, up front; each seeds a local
+        :class:`torch.Generator` (the global torch seed is never touched).
 
     Notes
     -----
-    The per-chain result is the largest value a chain evaluated, a function of that
-    chain's own noise only: results of different chains are independent and
-    identically distributed, which is what block maxima need. Any evaluated state
-    with ``q >= 0`` is re-checked exactly and returned as a counterexample at once.
+    The per-chain result is a function of that chain's chunk and noise only:
+    results of different chunks are independent, and chains within a chunk are
+    exchangeable and independent given the chunk's two scale estimates (radius
+    and spread at the starts). Any evaluated state with ``q >= 0`` is re-checked
+    exactly and returned as a counterexample; with ``stop_on_counterexample`` the
+    result then holds the chunks up to and including the first (in chunk order)
+    that found one, so it is the same however the chunks were scheduled.
+
+    **Closed-form paths.** For a quadratic ``V`` (``QuadraticLyapunov``) the
+    region evaluates the gradient of ``Vdot`` with one vector-Jacobian product
+    through ``f``, and for a linear system (``LinearSystem``) with a single
+    ``(chunk, dim) x (dim, 2 dim)`` product per step; other candidates use
+    automatic differentiation (see :mod:`roacert._region`).
+
+    **Distributed runs.** Chunks go through joblib, so a user who outgrows one
+    machine changes the backend, not the code. With a Dask cluster::
+
+        from dask.distributed import Client
+        import joblib
+        client = Client("tcp://scheduler:8786")   # or Client(LocalCluster())
+        sampler = LangevinSampler(n_chains=8192, chunk_size=1024)
+        with joblib.parallel_config(backend="dask"):
+            cert = ROACertifier(sampler=sampler).fit(system, V)
+
+    The result is bit-identical to ``n_jobs=1`` on the same hardware and
+    libraries, because each chunk's seed is drawn before any chunk runs.
+
+    Examples
+    --------
+    >>> import torch
+    >>> from roacert import LangevinSampler
+    >>> from roacert._region import Region, preconditioner
+    >>> from roacert.ground_truth import linear_quadratic_case
+    >>> case = linear_quadratic_case(5, random_state=0)
+    >>> region = Region(case.system, case.V, 1.0, transform=preconditioner(case.V, 5))
+    >>> res = LangevinSampler(n_chains=64, random_state=0).sample(region)
+    >>> bool(abs(res.local_maxima.max() - case.ratio_max) < 1e-8)
+    True
     """
 
     _parameter_constraints = {
@@ -127,6 +214,8 @@ class LangevinSampler(BaseEstimator):
         "step_size": [Interval(Real, 0, None, closed="neither")],
         "temperature": [Interval(Real, 0, None, closed="left")],
         "n_polish_steps": [Interval(Integral, 0, None, closed="left")],
+        "polish_tol": [Interval(Real, 0, None, closed="left")],
+        "polish_momentum": [Interval(Real, 0, 1, closed="left")],
         "grad_clip": [Interval(Real, 0, None, closed="neither")],
         "reseed_every": [Interval(Integral, 1, None, closed="left"), None],
         "reseed_prob": [Interval(Real, 0, 1, closed="both")],
@@ -134,17 +223,24 @@ class LangevinSampler(BaseEstimator):
         "precondition": ["boolean"],
         "dtype": [StrOptions({"float64", "float32"})],
         "device": [str, torch.device],
+        "chunk_size": [Interval(Integral, 1, None, closed="left"), StrOptions({"auto"})],
+        "memory_budget": [Interval(Integral, 1, None, closed="left")],
+        "n_jobs": [Integral, None],
         "random_state": ["random_state"],
     }
 
     def __init__(self, *, n_chains=1024, n_steps=300, step_size=0.02, temperature=0.05,
-                 n_polish_steps=1000, grad_clip=10.0, reseed_every=None, reseed_prob=0.1,
-                 dither="auto", precondition=True, dtype="float64", device="cpu", random_state=None):
+                 n_polish_steps=1000, polish_tol=1e-10, polish_momentum=0.95, grad_clip=10.0, reseed_every=None,
+                 reseed_prob=0.1, dither="auto", precondition=True, dtype="float64",
+                 device="cpu", chunk_size="auto", memory_budget=512 * 2**20, n_jobs=None,
+                 random_state=None):
         self.n_chains = n_chains
         self.n_steps = n_steps
         self.step_size = step_size
         self.temperature = temperature
         self.n_polish_steps = n_polish_steps
+        self.polish_tol = polish_tol
+        self.polish_momentum = polish_momentum
         self.grad_clip = grad_clip
         self.reseed_every = reseed_every
         self.reseed_prob = reseed_prob
@@ -152,13 +248,10 @@ class LangevinSampler(BaseEstimator):
         self.precondition = precondition
         self.dtype = dtype
         self.device = device
+        self.chunk_size = chunk_size
+        self.memory_budget = memory_budget
+        self.n_jobs = n_jobs
         self.random_state = random_state
-
-    def _generator(self):
-        seed = check_random_state(self.random_state).randint(np.iinfo(np.int32).max)
-        gen = torch.Generator(device=torch.device(self.device))
-        gen.manual_seed(int(seed))
-        return gen
 
     def _dither(self):
         if self.dither == "auto":
@@ -170,6 +263,29 @@ class LangevinSampler(BaseEstimator):
         """The torch dtype of the chains."""
         return resolve_dtype(self.dtype)
 
+    def chunk_sizes(self, dim):
+        """Sizes of the chunks the chains are split into, for a region of dimension ``dim``.
+
+        Parameters
+        ----------
+        dim : int
+
+        Returns
+        -------
+        sizes : list of int
+            Near-equal sizes summing to ``n_chains``.
+        """
+        n = int(self.n_chains)
+        if self.chunk_size == "auto":
+            itemsize = torch.finfo(self.torch_dtype).bits // 8
+            per_chain = _WORKSET * int(dim) * itemsize
+            n_chunks = max(1, math.ceil(n * per_chain / int(self.memory_budget)))
+        else:
+            n_chunks = math.ceil(n / int(self.chunk_size))
+        n_chunks = min(n_chunks, n)
+        base, extra = divmod(n, n_chunks)
+        return [base + (1 if i < extra else 0) for i in range(n_chunks)]
+
     def sample(self, region, *, stop_on_counterexample=True):
         """Run all chains on ``region`` and return a :class:`SampleResult`.
 
@@ -179,17 +295,55 @@ class LangevinSampler(BaseEstimator):
             Built with this sampler's dtype and device.
         stop_on_counterexample : bool, default=True
             Stop at the first verified counterexample.
+
+        Returns
+        -------
+        SampleResult
+
+        Raises
+        ------
+        NonFiniteValueError
+            If ``f`` or ``V`` is NaN or inf at a visited state (named).
+        UnboundedLevelSetError
+            If a start ray or a chain's ray does not cross ``V = rho``.
         """
         self._validate_params()
-        gen = self._generator()
-        n, dim = self.n_chains, region.dim
+        sizes = self.chunk_sizes(region.dim)
+        rng = check_random_state(self.random_state)
+        seeds = rng.randint(np.iinfo(np.int32).max, size=len(sizes))
+        stop = bool(stop_on_counterexample)
+        if len(sizes) == 1:
+            chunks = [self._sample_chunk(copy.copy(region), sizes[0], int(seeds[0]), stop)]
+        else:
+            parallel = Parallel(n_jobs=self.n_jobs, return_as="generator")
+            jobs = (delayed(self._sample_chunk)(copy.copy(region), size, int(seed), stop)
+                    for size, seed in zip(sizes, seeds))
+            chunks = []
+            for res in parallel(jobs):
+                chunks.append(res)
+                if stop and res.counterexample is not None:
+                    break
+        result = _merge(chunks)
+        region.n_non_star_rays += result.diagnostics["n_non_star_rays"]
+        result.diagnostics["chunk_sizes"] = sizes
+        return result
+
+    def _sample_chunk(self, region, n, seed, stop_on_counterexample):
+        """One independent batched run of ``n`` chains (the unit of parallelism)."""
+        region.n_non_star_rays = 0
+        gen = torch.Generator(device=torch.device(self.device))
+        gen.manual_seed(int(seed))
+        dim = region.dim
         y = region.starts(n, gen)
         q, g, v, nrm = region.evaluate(y)
 
         # scale-free units: radius of the region and spread of q at the starts
         radius = float(torch.median(torch.linalg.vector_norm(y, dim=1)))
-        lo, hi = torch.quantile(q, torch.tensor([0.1, 0.9], dtype=q.dtype, device=q.device))
-        q_scale = float(hi - lo)
+        if n > 1:
+            lo, hi = torch.quantile(q, torch.tensor([0.1, 0.9], dtype=q.dtype, device=q.device))
+            q_scale = float(hi - lo)
+        else:
+            q_scale = 0.0
         if not np.isfinite(q_scale) or q_scale <= 0:
             q_scale = max(float(torch.abs(q).median()), 1e-300)
         gscale = radius / q_scale
@@ -205,11 +359,12 @@ class LangevinSampler(BaseEstimator):
             best_q[improved] = q_new[improved]
             best_y[improved] = y_new[improved]
             m = int(torch.argmax(q_new))
-            if float(q_new[m]) > state["max"]:
-                state["max"] = float(q_new[m])
+            qm = float(q_new[m])
+            if qm > state["max"]:
+                state["max"] = qm
                 state["arg"] = y_new[m].clone()
             state["evals"] += q_new.shape[0]
-            if float(q_new[m]) >= 0 and state["cex"] is None:
+            if qm >= 0 and state["cex"] is None:
                 for idx in torch.nonzero(q_new >= 0)[:8, 0]:
                     x_cex = region.verify_counterexample(y_new[idx])
                     if x_cex is not None:
@@ -233,13 +388,14 @@ class LangevinSampler(BaseEstimator):
             drift = region.project(clipped_direction(g), v, nrm) * (radius * eta)
             noise = torch.randn(n, dim, generator=gen, dtype=y.dtype, device=y.device)
             noise = region.project(noise, v, nrm) * (radius * np.sqrt(2.0 * temp * eta))
-            y = region.retract(y + drift + noise)
+            y = y + drift + noise
             if self.reseed_every and (k + 1) % self.reseed_every == 0 and k + 1 < self.n_steps:
+                y = region.retract(y)
                 flip = torch.rand(n, generator=gen, dtype=y.dtype, device=y.device)
                 flip = flip < self.reseed_prob
                 if torch.any(flip):
                     y[flip] = region.starts(int(flip.sum()), gen)
-            q, g, v, nrm = region.evaluate(y)
+            y, q, g, v, nrm = region.retract_evaluate(y)
             stopped = record(q, y)
             steps_run += 1
 
@@ -249,12 +405,17 @@ class LangevinSampler(BaseEstimator):
             q, g, v, nrm = region.evaluate(y)
         h = torch.full((n,), eta, dtype=y.dtype, device=y.device)
         q_check = q.clone()
+        beta = float(self.polish_momentum)
+        mom = torch.zeros_like(y)
         for i in range(self.n_polish_steps):
             if stopped:
                 break
             d = region.project(clipped_direction(g), v, nrm)
-            y_try = region.retract(y + d * (radius * h)[:, None])
-            q_try, g_try, v_try, n_try = region.evaluate(y_try)
+            if beta > 0:
+                # heavy ball with restart: a rejected step forgets the momentum
+                d = d + region.project(mom * beta, v, nrm)
+            y_try, q_try, g_try, v_try, n_try = region.retract_evaluate(
+                y + d * (radius * h)[:, None])
             stopped = record(q_try, y_try)
             ok = q_try > q
             y = torch.where(ok[:, None], y_try, y)
@@ -262,42 +423,90 @@ class LangevinSampler(BaseEstimator):
             g = torch.where(ok[:, None], g_try, g)
             v = torch.where(ok, v_try, v)
             nrm = torch.where(ok[:, None], n_try, nrm)
+            if beta > 0:
+                mom = torch.where(ok[:, None], d, torch.zeros_like(d))
             h = torch.where(ok, torch.clamp(h * 1.5, max=1.0), h * 0.5)
             steps_run += 1
             if torch.all(h < 1e-12):
                 break
             if (i + 1) % 25 == 0:
                 # converged: no chain of the top decile (the ones the tail bound
-                # reads) gained more than 1e-13 of the scale in the last 25 steps
-                top = q >= torch.quantile(q, 0.9)
-                if float((q - q_check)[top].max()) <= 1e-13 * q_scale:
+                # reads) gained more than the tolerance in the last 25 steps
+                top = q >= torch.quantile(q, 0.9) if n > 1 else torch.ones_like(ok)
+                tol = max(self.polish_tol * q_scale,
+                          4.0 * torch.finfo(q.dtype).eps * float(q[top].abs().max()))
+                if float((q - q_check)[top].max()) <= tol:
                     break
                 q_check = q.clone()
 
         # ---- dither: one perturbation of each chain's best state (see `dither`)
-        values_t = best_q
         dither = self._dither()
+        y_res = best_y
         if dither > 0 and not stopped:
             _, _, v_b, n_b = region.evaluate(best_y)
             z = torch.randn(n, dim, generator=gen, dtype=y.dtype, device=y.device)
             z = region.project(z, v_b, n_b)
             z = z * (dither * radius / np.sqrt(dof))
-            y_d = region.retract(best_y + z)
-            values_t, _, _, _ = region.evaluate(y_d, need_grad=False)
-            stopped = record(values_t, y_d)
+            y_res = region.retract(best_y + z)
+            q_d, _, _, _ = region.evaluate(y_res, need_grad=False)
+            stopped = record(q_d, y_res)
+        if not stopped:
+            region.check_bounded(best_y, radius)
 
-        values = values_t.detach().cpu().numpy().astype(float)
-        local_maxima = best_q.detach().cpu().numpy().astype(float)
-        states = region.to_x(best_y).detach().cpu().numpy().astype(float)
+        # ---- float64 reference re-evaluation of everything that is reported
+        ref = region.reference()
+        best64 = ref.retract(best_y.to(torch.float64))
+        local_maxima = ref.evaluate(best64, need_grad=False)[0]
+        if y_res is best_y:
+            values = local_maxima
+        else:
+            values = ref.evaluate(ref.retract(y_res.to(torch.float64)), need_grad=False)[0]
+        arg64 = ref.retract(state["arg"][None, :].to(torch.float64))
+        q_arg = ref.evaluate(arg64, need_grad=False)[0]
+        pool = torch.cat([values, local_maxima, q_arg])
+        m = int(torch.argmax(pool))
+        arg_y = torch.cat([ref.retract(y_res.to(torch.float64)) if y_res is not best_y
+                           else best64, best64, arg64])[m]
         return SampleResult(
-            values=values,
-            local_maxima=local_maxima,
-            states=states,
-            max_observed=float(state["max"]),
-            argmax_state=region.to_x(state["arg"][None, :])[0].detach().cpu().numpy(),
+            values=values.cpu().numpy().astype(float),
+            local_maxima=local_maxima.cpu().numpy().astype(float),
+            states=ref.to_x(best64).cpu().numpy().astype(float),
+            max_observed=float(pool[m]),
+            argmax_state=ref.to_x(arg_y[None, :])[0].cpu().numpy(),
             counterexample=state["cex"],
             n_steps_run=steps_run,
             n_evaluations=int(state["evals"]),
             diagnostics={"radius": radius, "q_scale": q_scale,
-                         "n_non_star_rays": region.n_non_star_rays},
+                         "n_non_star_rays": region.n_non_star_rays, "path": region.path,
+                         "max_observed_working": float(state["max"])},
         )
+
+
+def _merge(chunks):
+    """One :class:`SampleResult` from the chunks' results, in chunk order."""
+    if len(chunks) == 1:
+        res = chunks[0]
+        res.diagnostics["n_chunks"] = 1
+        return res
+    best = int(np.argmax([c.max_observed for c in chunks]))
+    cex = next((c.counterexample for c in chunks if c.counterexample is not None), None)
+    diag = {
+        "radius": float(np.median([c.diagnostics["radius"] for c in chunks])),
+        "q_scale": float(np.median([c.diagnostics["q_scale"] for c in chunks])),
+        "n_non_star_rays": int(sum(c.diagnostics["n_non_star_rays"] for c in chunks)),
+        "path": chunks[0].diagnostics["path"],
+        "max_observed_working": float(max(c.diagnostics["max_observed_working"]
+                                          for c in chunks)),
+        "n_chunks": len(chunks),
+    }
+    return SampleResult(
+        values=np.concatenate([c.values for c in chunks]),
+        local_maxima=np.concatenate([c.local_maxima for c in chunks]),
+        states=np.concatenate([c.states for c in chunks]),
+        max_observed=float(chunks[best].max_observed),
+        argmax_state=chunks[best].argmax_state,
+        counterexample=cex,
+        n_steps_run=int(max(c.n_steps_run for c in chunks)),
+        n_evaluations=int(sum(c.n_evaluations for c in chunks)),
+        diagnostics=diag,
+    )

@@ -53,6 +53,22 @@ class LinearSystem:
     def __call__(self, x):
         return x @ self._M.get(x).T
 
+    def linear_part(self):
+        """Structure hook: the matrix ``M`` when ``f(x) = M x`` exactly, else None.
+
+        The sampler's geometry (:class:`roacert._region.Region`) uses it to evaluate
+        ``Vdot`` and its gradient in closed form for quadratic candidates instead of
+        by automatic differentiation. A subclass that overrides ``__call__`` returns
+        None, so a changed vector field never takes the closed-form path.
+
+        Returns
+        -------
+        M : ndarray of shape (dim, dim) or None
+        """
+        if type(self).__call__ is not LinearSystem.__call__:
+            return None
+        return self.M
+
     def __repr__(self):
         return f"LinearSystem(dim={self.dim}, M={np.array2string(self.M, precision=4, threshold=16)})"
 

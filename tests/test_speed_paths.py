@@ -1,0 +1,198 @@
+"""Closed-form evaluation paths, float32 chains, chunking and error paths of the sampler."""
+
+import numpy as np
+import pytest
+import torch
+
+from roacert import LangevinSampler
+from roacert._region import Region, preconditioner
+from roacert.exceptions import NonFiniteValueError, UnboundedLevelSetError
+from roacert.ground_truth import linear_quadratic_case, separable_cubic_case
+from roacert.lyapunov import QuadraticLyapunov
+from roacert.systems import LinearSystem, ODESystem
+
+FAST = dict(n_steps=60, n_polish_steps=200)
+
+
+def _cubic_system(M):
+    Mt = torch.tensor(np.array(M))
+
+    def f(x):
+        return x @ Mt.to(x).T - x ** 3 + 0.3 * torch.sin(x[:, :1]) * x
+
+    return ODESystem(f, dim=M.shape[0], name="cubic")
+
+
+def _pair(system, V, kind, rho=1.3, dtype=torch.float64):
+    T = preconditioner(V, system.dim)
+    fast = Region(system, V, rho, kind=kind, transform=T, dtype=dtype)
+    ref = Region(system, V, rho, kind=kind, transform=T, dtype=dtype, structure="none")
+    return fast, ref
+
+
+@pytest.mark.parametrize("kind", ["sublevel", "boundary"])
+@pytest.mark.parametrize("linear", [True, False])
+def test_closed_form_matches_autograd(kind, linear):
+    case = linear_quadratic_case(9, random_state=3)
+    system = case.system if linear else _cubic_system(case.system.M)
+    fast, ref = _pair(system, case.V, kind)
+    assert fast.path == ("linear-quadratic" if linear else "quadratic")
+    assert ref.path == "autograd"
+    g = torch.Generator().manual_seed(1)
+    y = ref.starts(40, g)
+    for a, b in zip(fast.evaluate(y), ref.evaluate(y)):
+        np.testing.assert_allclose(a.numpy(), b.numpy(), rtol=1e-11, atol=1e-13)
+    # retraction (exact radial scaling for quadratic V) and the fused step
+    y_out = y * torch.linspace(0.01, 2.5, 40, dtype=torch.float64)[:, None]
+    np.testing.assert_allclose(fast.retract(y_out).numpy(), ref.retract(y_out).numpy(),
+                               rtol=1e-11, atol=1e-14)
+    fused = fast.retract_evaluate(y_out)
+    yr = ref.retract(y_out)
+    np.testing.assert_allclose(fused[0].numpy(), yr.numpy(), rtol=1e-11, atol=1e-14)
+    for a, b in zip(fused[1:], ref.evaluate(yr)):
+        np.testing.assert_allclose(a.numpy(), b.numpy(), rtol=1e-10, atol=1e-12)
+    u = y / torch.linalg.vector_norm(y, dim=1, keepdim=True)
+    np.testing.assert_allclose(fast.radial_crossing(u).numpy(), ref.radial_crossing(u).numpy(),
+                               rtol=1e-11)
+
+
+def test_subclass_overriding_call_takes_the_autograd_path():
+    class Shifted(LinearSystem):
+        def __call__(self, x):
+            return super().__call__(x) - 0.1 * x ** 3
+
+    class Quartic(QuadraticLyapunov):
+        def __call__(self, x):
+            return super().__call__(x) + (x ** 4).sum(dim=-1)
+
+    M = LinearSystem.random_dense(4, random_state=0).M
+    V = QuadraticLyapunov.from_linearization(LinearSystem(M))
+    assert Region(Shifted(M), V, 1.0).path == "quadratic"
+    assert Region(Shifted(M), Quartic(V.P), 1.0).path == "autograd"
+    assert Shifted(M).linear_part() is None and Quartic(V.P).quadratic_form() is None
+
+
+@pytest.mark.parametrize("kind", ["sublevel", "boundary"])
+def test_sampler_paths_reach_the_same_maximum(kind):
+    case = linear_quadratic_case(12, random_state=4)
+    exact = case.exact(kind, 1.3)
+    fast, ref = _pair(case.system, case.V, kind)
+    a = LangevinSampler(n_chains=64, random_state=0, **FAST).sample(fast)
+    b = LangevinSampler(n_chains=64, random_state=0, **FAST).sample(ref)
+    assert a.diagnostics["path"] == "linear-quadratic" and b.diagnostics["path"] == "autograd"
+    for s in (a, b):
+        assert abs(s.local_maxima.max() - exact) <= 1e-8 * abs(exact)
+        assert s.max_observed <= exact + 1e-12 * abs(exact)
+    # same seed, same algorithm: trajectories agree up to rounding for a while, the
+    # distributions of the results agree
+    assert abs(np.median(a.values) - np.median(b.values)) <= 1e-3 * abs(exact)
+
+
+def test_separable_cubic_quadratic_path_is_exact():
+    case = separable_cubic_case(6, random_state=0)
+    rho = 0.5 * case.rho_star
+    fast = Region(case.system, case.V, rho, transform=preconditioner(case.V, 6))
+    assert fast.path == "quadratic"
+    s = LangevinSampler(n_chains=128, random_state=0, **FAST).sample(fast)
+    exact = case.exact("sublevel", rho)
+    assert s.max_observed <= exact + 1e-10 * abs(exact)
+    assert abs(s.local_maxima.max() - exact) <= 1e-6 * abs(exact)
+
+
+@pytest.mark.parametrize("kind", ["sublevel", "boundary"])
+def test_float32_results_are_reevaluated_in_float64(kind):
+    case = linear_quadratic_case(10, random_state=5)
+    rho = 1.3
+    exact = case.exact(kind, rho)
+    T = preconditioner(case.V, 10)
+    reg32 = Region(case.system, case.V, rho, kind=kind, transform=T, dtype=torch.float32)
+    s = LangevinSampler(n_chains=128, dtype="float32", random_state=0, **FAST).sample(reg32)
+    assert s.values.dtype == np.float64
+    # every reported value is the float64 reference value at the reported state
+    x = torch.as_tensor(s.states)
+    from roacert.lyapunov import lie_derivative
+    v, vdot = lie_derivative(case.system, case.V, x)
+    q = (vdot / v if kind == "sublevel" else vdot).numpy()
+    np.testing.assert_array_equal(s.local_maxima, q)
+    # states lie in the region in float64 (to the retraction's 1e-13), not only in float32
+    assert np.all(v.numpy() <= rho * (1 + 1e-12))
+    if kind == "boundary":
+        np.testing.assert_allclose(v.numpy(), rho, rtol=1e-12)
+    # accuracy check: float32 chains still locate the maximum to float32 precision
+    # and never report a value above it
+    assert s.max_observed <= exact + 1e-12 * abs(exact)
+    assert abs(s.local_maxima.max() - exact) <= 1e-5 * abs(exact)
+
+
+def test_chunks_are_independent_runs_with_child_seeds():
+    case = linear_quadratic_case(6, random_state=6)
+    fast, _ = _pair(case.system, case.V, "sublevel")
+    sampler = LangevinSampler(n_chains=100, chunk_size=30, random_state=0, **FAST)
+    assert sampler.chunk_sizes(6) == [25, 25, 25, 25]
+    a = sampler.sample(fast)
+    b = sampler.sample(fast)
+    np.testing.assert_array_equal(a.values, b.values)
+    assert a.values.shape == (100,) and a.states.shape == (100, 6)
+    assert a.diagnostics["n_chunks"] == 4 and a.diagnostics["chunk_sizes"] == [25] * 4
+    assert a.n_evaluations > 100 * FAST["n_steps"]
+    # chunks see different noise: their results differ
+    assert not np.array_equal(a.values[:25], a.values[25:50])
+    # the automatic layout follows the memory budget only
+    auto = LangevinSampler(n_chains=4096, memory_budget=2**26)
+    sizes = auto.chunk_sizes(2000)
+    assert sum(sizes) == 4096 and max(sizes) * 24 * 2000 * 8 <= 2**26 * 1.01
+    assert LangevinSampler(n_chains=4096, dtype="float32", memory_budget=2**26).chunk_sizes(
+        2000) == LangevinSampler(n_chains=4096, memory_budget=2**27).chunk_sizes(2000)
+    assert LangevinSampler(n_chains=1024).chunk_sizes(500) == [1024]
+
+
+def test_nonfinite_values_name_the_state():
+    def f(x):
+        out = -x.clone()
+        bad = x[:, 0] > 0.3
+        return torch.where(bad[:, None], torch.full_like(x, float("nan")), out)
+
+    system = ODESystem(f, dim=3)
+    reg = Region(system, QuadraticLyapunov(np.eye(3)), 1.0)
+    with pytest.raises(NonFiniteValueError, match=r"not finite at x = \["):
+        LangevinSampler(n_chains=32, random_state=0, **FAST).sample(reg)
+
+    class InfV:
+        dim = 2
+
+        def __call__(self, x):
+            r2 = (x ** 2).sum(dim=-1)
+            return r2 / (1.0 - (x[:, 0] > 0.5).to(x.dtype))  # division by zero: inf
+
+    reg = Region(ODESystem(lambda x: -x, dim=2), InfV(), 1.0)
+    y = torch.tensor([[0.7, 0.1]], dtype=torch.float64)
+    with pytest.raises(NonFiniteValueError, match="0.7"):
+        reg.evaluate(y)
+
+
+class _Saturating:
+    """``V = x1^2 + x2^2 / (1 + x2^2)``: not radially unbounded along the x2 axis."""
+
+    dim = 2
+
+    def __call__(self, x):
+        return x[:, 0] ** 2 + x[:, 1] ** 2 / (1 + x[:, 1] ** 2)
+
+
+def test_escaping_chain_is_reported():
+    reg = Region(ODESystem(lambda x: -x, dim=2), _Saturating(), 2.0)
+    # a state on the x2 axis: V < 1 < rho however far the ray is followed
+    with pytest.raises(UnboundedLevelSetError, match="escaped"):
+        reg.check_bounded(torch.tensor([[1e-9, 3.0]], dtype=torch.float64), radius=1.0)
+    # bounded directions pass
+    reg.check_bounded(torch.tensor([[0.5, 0.5], [1.0, -0.1]], dtype=torch.float64), radius=1.0)
+    # start rays that never cross are reported before any chain moves
+    with pytest.raises(UnboundedLevelSetError):
+        reg.radial_crossing(torch.tensor([[0.0, 1.0]], dtype=torch.float64))
+
+
+def test_sampler_reports_chains_escaping_to_infinity():
+    # chains climb Vdot / V towards the x2 axis, where {V <= 2} is unbounded
+    reg = Region(ODESystem(lambda x: -x, dim=2), _Saturating(), 2.0)
+    with pytest.raises(UnboundedLevelSetError, match="escaped"):
+        LangevinSampler(n_chains=64, random_state=0, **FAST).sample(reg)
