@@ -366,7 +366,7 @@ def main(argv=None):
         print_synthetic(synthetic_study(reps, n_gof, n_boot, boot_ns, seed=args.seed))
         print(f"# {time.perf_counter() - t0:.0f} s  [{load()}]")
     if "gof" in args.only:
-        reps = args.reps or (60 if q else 400)
+        reps = args.reps or (40 if q else 400)
         n_gof = 99 if q else 199
         print(f"\n## (b) Goodness of fit at n = 100: {reps} repetitions, {n_gof} refits "
               f"[{load()}]")
