@@ -1,66 +1,91 @@
 """
-Reversed Van der Pol: certified level sets over the true region of attraction
-=============================================================================
+Van der Pol: three Lyapunov candidates against the true region of attraction
+============================================================================
 
-The reversed Van der Pol oscillator has a stable origin whose region of attraction
-is bounded by an unstable limit cycle. We certify two candidates of the paper's
-benchmark, the quadratic from the linearization and a degree-6 SOS polynomial,
-draw each certified sublevel set over the true region (the integrated cycle),
-and mark the counterexample that rejected the first level above the certified one.
+The reversed Van der Pol oscillator
 
-Runs headless; writes ``van_der_pol.png`` next to where it is started.
+.. math:: \\dot x_1 = -x_2, \\qquad \\dot x_2 = x_1 - \\mu (1 - x_1^2) x_2
+
+has a stable origin whose region of attraction (ROA) is bounded by an unstable
+limit cycle, so the true ROA is known: the inside of the integrated cycle. We
+certify three candidates ``V`` and compare each certified sublevel set
+``{V <= rho}`` with it:
+
+* the quadratic of the linearization (``A^T P + P A = -I``),
+* a degree-6 sum-of-squares (SOS) polynomial shipped with roacert
+  (:func:`~roacert.ground_truth.load_vdp_reference`),
+* a :class:`~roacert.lyapunov.DictGramLyapunov`, a Gram-matrix polynomial trained
+  by gradient descent on the decrease condition.
+
+The certified share of the true ROA is estimated by Monte Carlo with
+:meth:`ROACertifier.score <roacert.ROACertifier.score>`.
 """
 
-import matplotlib
+# %%
+# The system, the true ROA and the three candidates
+# -------------------------------------------------
+import matplotlib.pyplot as plt
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from roacert import LangevinSampler, ROACertifier  # noqa: E402
-from roacert.ground_truth import load_vdp_reference  # noqa: E402
-from roacert.lyapunov import PolynomialLyapunov, QuadraticLyapunov  # noqa: E402
-from roacert.plotting import plot_bisection, plot_level_set_2d  # noqa: E402
-from roacert.systems import VanDerPol  # noqa: E402
+from roacert import BisectionSearch, LangevinSampler, ROACertifier
+from roacert.ground_truth import load_vdp_reference
+from roacert.lyapunov import DictGramLyapunov, PolynomialLyapunov, QuadraticLyapunov
+from roacert.plotting import plot_bisection, plot_certified_region
+from roacert.systems import VanDerPol
 
 system = VanDerPol(mu=1.0)
+cycle = system.limit_cycle()  # boundary of the true ROA
 reference = load_vdp_reference()
-cycle = system.limit_cycle()
+sos6 = next(c for c in reference["candidates"] if c["name"] == "sos_deg6")
+
 candidates = {
-    "linearization quadratic": QuadraticLyapunov.from_linearization(system),
-    "SOS degree 6": PolynomialLyapunov.from_terms(reference["candidates"][0]["V_terms"], 2),
+    "quadratic (linearization)": QuadraticLyapunov.from_linearization(system),
+    "SOS degree 6": PolynomialLyapunov.from_terms(sos6["V_terms"], 2),
+    "DictGram degree 4": DictGramLyapunov(degree=2, n_iter=200, random_state=0).fit(system),
 }
 
 # %%
-# Certify each candidate and draw the result.
-fig, axes = plt.subplots(1, 3, figsize=(15, 5))
+# Certify each candidate
+# ----------------------
+# 256 chains per level and a 2% bisection tolerance keep this example fast (the
+# defaults are 1024 chains and 1%). A fixed ``random_state`` makes every run
+# identical.
 rng = np.random.default_rng(0)
 X = rng.uniform(-3, 3, size=(20000, 2))
 in_roa = system.in_roa(X)
-for ax, (name, V) in zip(axes[:2], candidates.items()):
-    cert = ROACertifier(sampler=LangevinSampler(n_chains=512), confidence=0.99,
+
+fits = {}
+for name, V in candidates.items():
+    cert = ROACertifier(sampler=LangevinSampler(n_chains=256),
+                        search=BisectionSearch(rtol=0.02), confidence=0.99,
                         random_state=0).fit(system, V)
-    share = cert.score(X, in_roa)
-    plot_level_set_2d(V, cert.certified_rho_, ax=ax, roa_boundary=cycle,
-                      label=f"certified V <= {cert.certified_rho_:.4g}")
-    rejected = cert.history_[(cert.history_.status == "rejected")
-                             & (cert.history_.rho > cert.certified_rho_)]
-    if len(rejected):
-        first = rejected.sort_values("rho").iloc[0]
-        res = next(r for r in cert.results_ if r.rho == first.rho and r.counterexample is not None)
-        plot_level_set_2d(V, res.rho, ax=ax, colors="tab:red", linestyles="dotted",
-                          counterexamples=res.counterexample[None, :],
-                          label=f"rejected V <= {res.rho:.4g}")
-    ax.set_title(f"{name}: {100 * share:.1f}% of the true ROA")
-    ax.legend(loc="lower right", fontsize=8)
-    print(f"{name}: certified rho = {cert.certified_rho_:.5g}, "
-          f"share of the true ROA = {100 * share:.1f}% ({cert.fit_time_:.1f} s)")
+    fits[name] = cert
+    print(f"{name:27s} certified rho = {cert.certified_rho_:8.5g}  "
+          f"share of the true ROA = {100 * cert.score(X, in_roa):5.1f}%  "
+          f"({len(cert.results_)} levels, {cert.fit_time_:.1f} s)")
 
 # %%
-# The bisection trace of the last candidate: bounds (triangles) and observed
-# maxima (dots) per level, coloured by status.
-plot_bisection(cert.history_, ax=axes[2])
-axes[2].set_title("bisection trace (SOS degree 6)")
+# The certified sets over the true ROA
+# ------------------------------------
+# Green: the certified set (what :meth:`~roacert.ROACertifier.predict` accepts);
+# dashed: the limit cycle; red crosses: counterexamples found at rejected
+# levels, states where ``V <= rho`` and ``Vdot >= 0``: exact proofs that those
+# levels are too large.
+fig, axes = plt.subplots(1, 3, figsize=(15, 5))
+for ax, (name, cert) in zip(axes, fits.items()):
+    plot_certified_region(cert, ax, roa_boundary=cycle, xlim=(-3, 3), ylim=(-3.2, 3.2))
+    ax.set_title(f"{name}: {100 * cert.score(X, in_roa):.1f}% of the true ROA")
+    ax.legend(loc="lower right", fontsize=8)
 fig.tight_layout()
-fig.savefig("van_der_pol.png", dpi=110)
-print("wrote van_der_pol.png")
+
+# %%
+# How the search got there
+# ------------------------
+# Each level tried: the largest value of ``Vdot / V`` the chains saw (dots) and
+# its upper confidence bound (triangles). A level is certified when the bound
+# is below zero; a dot above zero is a counterexample.
+fig, ax = plt.subplots(figsize=(7, 4))
+plot_bisection(fits["SOS degree 6"], ax)
+ax.set_title("bisection trace, SOS degree 6")
+fig.tight_layout()
+plt.show()

@@ -1,0 +1,83 @@
+"""
+A dense high-dimensional system: certificates where SOS gives up
+================================================================
+
+Sum-of-squares programs grow combinatorially with the state dimension; the
+statistical certificate only needs to evaluate ``f``, ``V`` and their
+derivatives on a batch of chains. This example certifies a *dense* nonlinear
+system whose exact answer is known in any dimension: the rotated separable cubic
+(:class:`~roacert.systems.SeparableCubic`)
+
+.. math:: x = U y, \\qquad \\dot y_i = -a_i y_i + b_i y_i^3,
+
+with a random orthogonal ``U``, so that every coordinate of ``f(x)`` depends on
+every coordinate of ``x``. With ``V = |x|^2`` the largest certifiable level is
+``rho* = min_i a_i / b_i`` and the true region of attraction is the rotated box
+``|y_i| < sqrt(a_i / b_i)``.
+
+**Dimension.** The issue this example answers asks for ``N = 500``. On the two
+shared CPU cores this gallery is built on, one level at ``N = 500`` takes
+minutes, so the example runs ``N = 20`` to stay under a minute. To scale it, set
+``N = 500`` (and, on a GPU, ``device="cuda"`` in the sampler): nothing else
+changes. ``roacert benchmark scalability`` measures the cost against ``N``.
+"""
+
+# %%
+# The system and its exact answer
+# -------------------------------
+import matplotlib.pyplot as plt
+import numpy as np
+
+from roacert import BisectionSearch, LangevinSampler, ROACertifier
+from roacert.ground_truth import separable_cubic_case
+from roacert.plotting import plot_certified_region, plot_projection
+
+N = 20  # set to 500 to reproduce the issue's setting (minutes per level on 2 CPU cores)
+case = separable_cubic_case(N, random_state=0)
+system, V = case.system, case.V
+print(f"N = {N}: exact largest level rho* = {case.rho_star:.5g}")
+
+# %%
+# Certify
+# -------
+# Fewer Langevin and polishing steps than the defaults keep the example fast; the
+# bracket starts at ``rho_low = 0.5``.
+sampler = LangevinSampler(n_chains=128, n_steps=100, n_polish_steps=200, device="cpu")
+cert = ROACertifier(sampler=sampler, search=BisectionSearch(rho_low=0.5, rtol=0.02),
+                    random_state=0).fit(system, V)
+cr = cert.certificate_
+print(f"certified rho = {cert.certified_rho_:.5g} ({cert.certified_rho_ / case.rho_star:.1%} "
+      f"of rho*), {len(cert.results_)} levels in {cert.fit_time_:.1f} s")
+if cr is not None:
+    exact = case.exact("sublevel", cert.certified_rho_)
+    print(f"upper bound of sup Vdot/V: {cr.upper_bound:.6g}, exact {exact:.6g}")
+
+
+# %%
+# A slice through the origin, and the counterexamples
+# ---------------------------------------------------
+# Left: the certified set (a ball, since ``V = |x|^2``) and the true region of
+# attraction on the plane of the first two coordinates. Right: the
+# counterexamples of the rejected levels, projected on the same coordinates;
+# they sit where the rotated box is narrowest, along the direction ``U e_i`` of
+# the smallest ``a_i / b_i``.
+def in_true_roa(X):
+    """Exact membership: ``|y_i| < sqrt(a_i / b_i)`` with ``y = U^T x``."""
+    Y = np.asarray(X) @ system.U
+    return np.all(np.abs(Y) < np.sqrt(system.a / system.b), axis=1)
+
+
+fig, (ax0, ax1) = plt.subplots(1, 2, figsize=(12, 5))
+plot_certified_region(cert, ax0, true_roa=in_true_roa, n_grid=150)
+ax0.legend(loc="lower right", fontsize=8)
+found = np.array([r.counterexample for r in cert.results_ if r.counterexample is not None])
+if found.size:
+    plot_projection(found, ax1, values=np.linalg.norm(found, axis=1),
+                    label="counterexamples (colour: |x|)")
+    weakest = system.U[:, np.argmin(system.a / system.b)] * np.sqrt(case.rho_star)
+    ax1.plot([-weakest[0], weakest[0]], [-weakest[1], weakest[1]], "k--", lw=1,
+             label=r"$\pm\sqrt{\rho^*}\,U e_{i^*}$ (projected)")
+    ax1.legend(fontsize=8)
+    ax1.set_title("counterexamples, projected on $x_1, x_2$", fontsize=10)
+fig.tight_layout()
+plt.show()

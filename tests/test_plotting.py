@@ -1,0 +1,242 @@
+"""Figures: each function returns an Axes holding the expected artists (headless)."""
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
+import pytest  # noqa: E402
+from matplotlib.axes import Axes  # noqa: E402
+
+from roacert import BisectionSearch, GEVTailEstimator, LangevinSampler, ROACertifier  # noqa: E402
+from roacert import plotting  # noqa: E402
+from roacert.ground_truth import separable_cubic_case  # noqa: E402
+from roacert.lyapunov import QuadraticLyapunov  # noqa: E402
+from roacert.tail import gev_rvs, profile_endpoint_bound  # noqa: E402
+
+
+@pytest.fixture(autouse=True)
+def _close_figures():
+    yield
+    plt.close("all")
+
+
+@pytest.fixture(scope="module")
+def maxima():
+    return gev_rvs(-0.5, 0.0, 1.0, size=60, random_state=0)
+
+
+@pytest.fixture(scope="module")
+def est(maxima):
+    return GEVTailEstimator(random_state=0, n_gof_bootstrap=49).fit(maxima)
+
+
+@pytest.fixture(scope="module")
+def vdp_cert(vdp):
+    V = QuadraticLyapunov.from_linearization(vdp)
+    cert = ROACertifier(sampler=LangevinSampler(n_chains=96, n_steps=60, n_polish_steps=100),
+                        search=BisectionSearch(rho_low=1.0, rho_high=4.0, rtol=0.1),
+                        random_state=0)
+    return cert.fit(vdp, V), V
+
+
+@pytest.fixture(scope="module")
+def cubic_cert():
+    case = separable_cubic_case(4, random_state=0)
+    cert = ROACertifier(sampler=LangevinSampler(n_chains=96, n_steps=60, n_polish_steps=100),
+                        search=BisectionSearch(rho_low=0.5, rtol=0.1), random_state=0)
+    return cert.fit(case.system, case.V), case
+
+
+def _labels(ax):
+    return [t.get_text() for t in ax.get_legend().get_texts()] if ax.get_legend() else []
+
+
+# ----------------------------------------------------------------------------- regions
+def test_level_set_2d_artists(vdp):
+    V = QuadraticLyapunov.from_linearization(vdp)
+    cycle = vdp.limit_cycle(200)
+    ax = plotting.plot_level_set_2d(V, 2.0, roa_boundary=cycle, counterexamples=[[1.0, 1.0]],
+                                    samples=np.zeros((5, 2)), fill=True, label="V <= 2",
+                                    n_grid=60)
+    assert isinstance(ax, Axes)
+    labels = [ln.get_label() for ln in ax.lines]
+    assert {"V <= 2", "true ROA boundary", "counterexample", "sample end-states"} <= set(labels)
+    assert len(ax.collections) == 2  # the filled sublevel set and the level curve
+    assert ax.get_xlabel() == "$x_1$"
+
+
+def test_level_set_2d_uses_given_axes(vdp):
+    V = QuadraticLyapunov.from_linearization(vdp)
+    fig, ax = plt.subplots()
+    assert plotting.plot_level_set_2d(V, 1.0, ax, n_grid=30) is ax
+
+
+def test_certified_region_2d(vdp_cert, vdp):
+    cert, _ = vdp_cert
+    ax = plotting.plot_certified_region(cert, true_roa=vdp.in_roa, n_grid=60,
+                                        xlim=(-3, 3), ylim=(-3, 3))
+    assert isinstance(ax, Axes)
+    ax.legend()
+    labels = _labels(ax)
+    assert any(lab.startswith("certified") for lab in labels)
+    assert "true ROA boundary" in labels
+    # the shaded set is what predict() accepts: the origin is in it, a far point is not
+    assert cert.predict([[0.0, 0.0]])[0] and not cert.predict([[2.9, 2.9]])[0]
+
+
+def test_certified_region_slice_of_higher_dimension(cubic_cert):
+    cert, case = cubic_cert
+
+    def in_roa(X):
+        Y = np.asarray(X) @ case.system.U
+        return np.all(np.abs(Y) < np.sqrt(case.system.a / case.system.b), axis=1)
+
+    ax = plotting.plot_certified_region(cert, dims=(1, 3), true_roa=in_roa, n_grid=50)
+    assert ax.get_xlabel() == "$x_{2}$" and ax.get_ylabel() == "$x_{4}$"
+    assert "slice" in ax.get_title()
+    # default window: 1.3 times the certified radius (V = |x|^2, radius sqrt(rho))
+    r = np.sqrt(cert.certified_rho_)
+    assert ax.get_xlim()[1] == pytest.approx(1.3 * r, rel=1e-3)
+
+
+def test_certified_region_errors(cubic_cert):
+    cert, _ = cubic_cert
+    with pytest.raises(ValueError, match="dims"):
+        plotting.plot_certified_region(cert, dims=(0, 0))
+    with pytest.raises(ValueError, match="dims"):
+        plotting.plot_certified_region(cert, dims=(0, 9))
+    with pytest.raises(ValueError, match="origin"):
+        plotting.plot_certified_region(cert, origin=np.zeros(3))
+    from sklearn.exceptions import NotFittedError
+
+    with pytest.raises(NotFittedError):
+        plotting.plot_certified_region(ROACertifier())
+
+
+def test_projection(cubic_cert):
+    rng = np.random.default_rng(0)
+    S = rng.standard_normal((30, 4))
+    ax = plotting.plot_projection(S, dims=(2, 0), values=S[:, 1], counterexamples=S[:2])
+    assert isinstance(ax, Axes)
+    assert len(ax.collections) == 1
+    assert np.allclose(ax.collections[0].get_offsets(), S[:, [2, 0]])
+    assert [ln.get_label() for ln in ax.lines] == ["counterexample"]
+    assert len(ax.figure.axes) == 2  # the colour bar
+    with pytest.raises(ValueError, match="values"):
+        plotting.plot_projection(S, values=np.zeros(3))
+
+
+# ----------------------------------------------------------------------------- tail
+def test_qq_points_band_and_diagonal(maxima, est):
+    ax = plotting.plot_qq(maxima, est, band=0.9)
+    assert isinstance(ax, Axes)
+    pts = [ln for ln in ax.lines if ln.get_label() == "block maxima"][0]
+    assert np.allclose(np.sort(pts.get_ydata()), np.sort(maxima))
+    assert "90% pointwise band" in _labels(ax)
+    assert len(ax.collections) == 1  # the band
+
+
+def test_qq_band_covers_a_correct_model(maxima, est):
+    # data drawn from (nearly) the fitted law: most points lie inside the 95% band
+    ax = plotting.plot_qq(maxima, est)
+    band = ax.collections[0].get_paths()[0].vertices
+    ys = [ln for ln in ax.lines if ln.get_label() == "block maxima"][0].get_ydata()
+    lo, hi = band[:, 1].min(), band[:, 1].max()
+    assert np.mean((ys >= lo) & (ys <= hi)) > 0.9
+
+
+def test_pp_in_unit_square(maxima, est):
+    ax = plotting.plot_pp(maxima, est)
+    pts = [ln for ln in ax.lines if ln.get_label() == "block maxima"][0]
+    assert np.all((pts.get_ydata() >= 0) & (pts.get_ydata() <= 1))
+    assert ax.get_xlim() == (0, 1)
+    assert "GOF p" in ax.get_title()
+
+
+def test_density_marks_endpoint_and_bound(maxima, est):
+    ax = plotting.plot_tail_density(maxima, est, threshold=None)
+    labels = _labels(ax)
+    assert any(lab.startswith("endpoint estimate") for lab in labels)
+    assert any("upper bound" in lab for lab in labels)
+    assert not any(lab.startswith("threshold") for lab in labels)
+    assert len(ax.patches) >= 3  # histogram bars
+    vlines = {ln.get_label(): ln.get_xdata()[0] for ln in ax.lines if "bound" in ln.get_label()}
+    assert list(vlines.values())[0] == pytest.approx(est.upper_bound_)
+
+
+def test_return_level_flattens_at_endpoint(maxima, est):
+    ax = plotting.plot_return_level(maxima, est, n_boot=30)
+    fitted = [ln for ln in ax.lines if ln.get_label() == "fitted return level"][0]
+    y = fitted.get_ydata()
+    assert np.all(np.diff(y) >= -1e-12) and y[-1] <= est.endpoint_ + 1e-9
+    assert ax.get_xscale() == "log"
+    assert "95% bootstrap band" in _labels(ax)
+    assert len(plotting.plot_return_level(maxima, est, n_boot=0).collections) == 0
+
+
+def test_endpoint_profile_crosses_cut_at_profile_bound(maxima, est):
+    ax = plotting.plot_endpoint_profile(maxima, est)
+    curve = [ln for ln in ax.lines if ln.get_label() == "profile deviance"][0]
+    gaps, dev = curve.get_xdata(), curve.get_ydata()
+    crit = [ln for ln in ax.lines if ln.get_label().startswith("cut at")][0].get_ydata()[0]
+    bound = profile_endpoint_bound(maxima, est.confidence).value
+    assert np.isfinite(bound)
+    # the deviance crosses the cut where the profile bound lies
+    g_cross = np.interp(crit, dev[np.argmin(dev):], gaps[np.argmin(dev):])
+    assert g_cross == pytest.approx(bound - maxima.max(), rel=0.05)
+    assert np.nanmin(dev) == pytest.approx(0.0, abs=1e-3)  # at the MLE
+
+
+def test_tail_diagnostics_grid(maxima, est):
+    axes = plotting.plot_tail_diagnostics(maxima, est, n_boot=20)
+    assert axes.shape == (2, 3)
+    assert all(isinstance(a, Axes) for a in axes.ravel())
+    assert "upper bound" in axes[1, 2].texts[0].get_text()
+
+
+def test_tail_fits_estimator_when_none(maxima):
+    assert isinstance(plotting.plot_pp(maxima), Axes)
+
+
+def test_tail_errors(maxima):
+    with pytest.raises(ValueError, match="fitted"):
+        plotting.plot_qq(maxima, GEVTailEstimator())
+    with pytest.raises(ValueError, match="at least two"):
+        plotting.plot_pp([1.0])
+    with pytest.raises(ValueError, match="6 Axes"):
+        _, axs = plt.subplots(1, 2)
+        plotting.plot_tail_diagnostics(maxima, axes=axs)
+
+
+def test_tiny_spread_is_drawn_relative_to_the_maximum(est):
+    x = -0.07 + 1e-6 * gev_rvs(-0.5, 0.0, 1.0, size=60, random_state=1)
+    e = GEVTailEstimator(random_state=0, n_gof_bootstrap=19).fit(x)
+    ax = plotting.plot_qq(x, e)
+    assert "- (" in ax.get_xlabel()
+    pts = [ln for ln in ax.lines if ln.get_label() == "block maxima"][0]
+    assert pts.get_ydata().max() == pytest.approx(0.0)
+
+
+# ----------------------------------------------------------------------------- search
+def test_bisection_from_certifier(vdp_cert):
+    cert, _ = vdp_cert
+    ax = plotting.plot_bisection(cert)
+    labels = _labels(ax)
+    assert any(lab.startswith("certified rho") for lab in labels)
+    assert "certified: max observed" in labels
+    assert len(ax.texts) == len(cert.history_)  # one number per level tried
+
+
+def test_bisection_infinite_bounds_and_errors():
+    hist = pd.DataFrame({"rho": [1.0, 2.0, 3.0], "stage": ["lower", "upper", "bisect"],
+                         "status": ["certified", "inconclusive", "rejected"],
+                         "upper_bound": [-0.5, np.inf, np.nan],
+                         "max_observed": [-0.6, -0.1, 0.2]})
+    ax = plotting.plot_bisection(hist, annotate=False)
+    assert "inconclusive: bound = inf" in _labels(ax)
+    assert not ax.texts
+    with pytest.raises(ValueError, match="history"):
+        plotting.plot_bisection(hist.drop(columns="status"))
