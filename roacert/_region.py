@@ -290,22 +290,37 @@ class Region:
                 " that V > 0 away from the origin."
             )
 
-    def _from_products(self, y, Z, need_grad):
-        """Linear-quadratic path: ``Z = y @ [Py | Wy]`` gives everything."""
+    def _from_products(self, y, Z, need_grad, scale=None, v=None):
+        """Linear-quadratic path: ``Z = y @ [Py | Wy]`` gives everything.
+
+        With ``scale`` (per row), the results are those at ``scale * y``: ``V`` and
+        ``Vdot`` scale by ``scale**2``, the sublevel ratio not at all, its gradient
+        by ``1 / scale`` and the normal not at all, so ``Z`` is never rescaled.
+        """
         n = self.dim
         Z1, Z2 = Z[:, :n], Z[:, n:]
-        v = (y * Z1).sum(dim=1)
-        vdot = (y * Z2).sum(dim=1)
-        q = vdot / v if self.kind == "sublevel" else vdot
+        if v is None:
+            v = torch.linalg.vecdot(y, Z1)
+        vdot = torch.linalg.vecdot(y, Z2)
+        q = vdot / v
+        if scale is not None:
+            s2 = scale * scale
+            v, vdot = v * s2, vdot * s2
+        if self.kind == "boundary":
+            q = vdot
         grad = normal = None
         if need_grad:
             if self.kind == "sublevel":
-                grad = (Z2 - q[:, None] * Z1) * (2.0 / v)[:, None]
+                c = 2.0 / v if scale is None else 2.0 * scale / v
+                grad = torch.addcmul(Z2 * c[:, None], Z1, (-q * c)[:, None])
             else:
-                grad = 2.0 * Z2
-            normal = Z1 / torch.linalg.vector_norm(Z1, dim=1, keepdim=True).clamp(
-                min=torch.finfo(self.dtype).tiny)
-        self._check_finite(y, q, v, vdot, grad)
+                grad = Z2 * 2.0 if scale is None else Z2 * (2.0 * scale)[:, None]
+            inv = 1.0 / torch.linalg.vector_norm(Z1, dim=1).clamp(min=torch.finfo(self.dtype).tiny)
+            normal = Z1 * inv[:, None]
+        # grad is finite wherever q and v are (it is a combination of the rows of Z)
+        self._check_finite(y if scale is None else y * scale[:, None], q, v, vdot,
+                           None if bool(torch.isfinite(q).all() & torch.isfinite(v).all())
+                           else grad)
         return q, grad, v, normal
 
     def _evaluate_quadratic(self, y, need_grad):
@@ -359,12 +374,10 @@ class Region:
         """
         if self.path == "linear-quadratic":
             Z = y @ self._PW
-            v = (y * Z[:, : self.dim]).sum(dim=1)
+            v = torch.linalg.vecdot(y, Z[:, : self.dim])
             s = self._radial_scale(v)
-            if s is not None:
-                y = y * s[:, None]
-                Z = Z * s[:, None]
-            return (y,) + self._from_products(y, Z, need_grad)
+            out = self._from_products(y, Z, need_grad, scale=s, v=v)
+            return (y if s is None else y * s[:, None],) + out
         y = self.retract(y)
         return (y,) + self.evaluate(y, need_grad=need_grad)
 
@@ -500,11 +513,11 @@ class Region:
         Boundary: the tangent space of ``{V = rho}``. Sublevel: only points on the
         boundary lose an outward normal component; interior points are free.
         """
-        dn = (d * normal).sum(dim=1, keepdim=True)
+        dn = torch.linalg.vecdot(d, normal)
         if self.kind == "sublevel":
-            on_boundary = (v >= self.rho * (1 - 1e-9))[:, None] & (dn > 0)
+            on_boundary = (v >= self.rho * (1 - 1e-9)) & (dn > 0)
             dn = torch.where(on_boundary, dn, torch.zeros_like(dn))
-        return d - dn * normal
+        return torch.addcmul(d, normal, -dn[:, None])
 
     def check_bounded(self, y, radius, factor=1e4):
         """Raise if the level set is unbounded along the rays through ``y``.

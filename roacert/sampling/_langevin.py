@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import copy
 import math
+import warnings
 from dataclasses import dataclass, field
 from numbers import Integral, Real
 
@@ -319,10 +320,14 @@ class LangevinSampler(BaseEstimator):
             jobs = (delayed(self._sample_chunk)(copy.copy(region), size, int(seed), stop)
                     for size, seed in zip(sizes, seeds))
             chunks = []
-            for res in parallel(jobs):
-                chunks.append(res)
-                if stop and res.counterexample is not None:
-                    break
+            with warnings.catch_warnings():
+                # leaving the generator at a counterexample cancels the later chunks
+                warnings.filterwarnings("ignore", message=".*tasks which were still being")
+                for res in parallel(jobs):
+                    chunks.append(res)
+                    if stop and res.counterexample is not None:
+                        break
+                del parallel
         result = _merge(chunks)
         region.n_non_star_rays += result.diagnostics["n_non_star_rays"]
         result.diagnostics["chunk_sizes"] = sizes
@@ -373,9 +378,12 @@ class LangevinSampler(BaseEstimator):
             return state["cex"] is not None and stop_on_counterexample
 
         def clipped_direction(grad):
-            d = grad * gscale
-            norm = torch.linalg.vector_norm(d, dim=1, keepdim=True)
-            return d * torch.clamp(self.grad_clip / norm.clamp(min=1e-300), max=1.0)
+            norm = torch.linalg.vector_norm(grad, dim=1, keepdim=True) * gscale
+            return grad * (gscale * torch.clamp(self.grad_clip / norm.clamp(min=1e-300), max=1.0))
+
+        # the noise is drawn in float32 (half the cost of float64 draws on CPU; its
+        # precision is irrelevant to the chain) and cast to the chains' dtype
+        noise_dtype = torch.float32
 
         stopped = record(q, y)
         steps_run = 0
@@ -386,7 +394,8 @@ class LangevinSampler(BaseEstimator):
                 break
             temp = self.temperature * (1.0 - k / max(self.n_steps, 1)) / dof
             drift = region.project(clipped_direction(g), v, nrm) * (radius * eta)
-            noise = torch.randn(n, dim, generator=gen, dtype=y.dtype, device=y.device)
+            noise = torch.randn(n, dim, generator=gen, dtype=noise_dtype,
+                                device=y.device).to(y.dtype)
             noise = region.project(noise, v, nrm) * (radius * np.sqrt(2.0 * temp * eta))
             y = y + drift + noise
             if self.reseed_every and (k + 1) % self.reseed_every == 0 and k + 1 < self.n_steps:

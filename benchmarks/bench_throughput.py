@@ -1,0 +1,220 @@
+"""Throughput benchmark: GEMM limit, sampler steps/s, tail-fit time, full certification time.
+
+Prints, in one run on one machine:
+
+1. the measured GEMM rate (GFLOP/s) for float64 and float32, on a square product
+   and on the sampler's own shape ``(chains, N) x (N, 2N)`` (the limit);
+2. sampler Langevin steps/s and achieved GFLOP/s for each ``N`` x chains x dtype,
+   counting the useful work of one step as ``2 chains N (2N)`` flops (one product
+   with ``[Py | Wy]`` gives value, gradient, normal and retraction on the
+   linear-quadratic path), with the ratio achieved / limit;
+3. the same on the general automatic-differentiation path (``structure="none"``,
+   same flop count, so the ratio says how far the general path is from the
+   structured one's useful work);
+4. the tail-fit time per level (block maxima + ``GEVTailEstimator`` at the given
+   confidence) on real sampler output;
+5. the wall time of a full ``ROACertifier().fit`` on the dense linear benchmark with
+   the bracket ``BisectionSearch(rho_low=0.5, rho_high=1.0)`` at 99.99% confidence;
+6. the peak RSS of a sampler run with ``N = --rss-dim`` and ``--rss-chains`` chains
+   (fresh subprocess, ``ru_maxrss``).
+
+Per-step times are the difference between runs with ``5`` and ``5 + --steps``
+Langevin steps (no polishing, no dither), so start-up and the final float64
+re-evaluation cancel. Every figure is the median over ``--repeats`` runs.
+
+Usage::
+
+    python benchmarks/bench_throughput.py                      # everything (long)
+    python benchmarks/bench_throughput.py --dims 100 500 --chains 1024 --fit-dims 500
+    OMP_NUM_THREADS=1 python benchmarks/bench_throughput.py --threads 1 ...
+"""
+
+import argparse
+import os
+import platform
+import subprocess
+import sys
+import time
+
+import numpy as np
+import torch
+
+from roacert import BisectionSearch, BlockMaxima, GEVTailEstimator, LangevinSampler, ROACertifier
+from roacert._region import Region, preconditioner
+from roacert.ground_truth import linear_quadratic_case
+
+DTYPES = {"float64": torch.float64, "float32": torch.float32}
+
+
+def load():
+    try:
+        return "load %.2f %.2f %.2f" % os.getloadavg()
+    except OSError:  # pragma: no cover
+        return "load n/a"
+
+
+def gemm_rate(m, k, n, dtype, repeats):
+    a = torch.randn(m, k, dtype=dtype)
+    b = torch.randn(k, n, dtype=dtype)
+    a @ b
+    times = []
+    for _ in range(max(repeats, 3)):
+        t0 = time.perf_counter()
+        a @ b
+        times.append(time.perf_counter() - t0)
+    return 2.0 * m * k * n / np.median(times) / 1e9
+
+
+def step_time(region, chains, dtype, steps, seed):
+    def run(k):
+        s = LangevinSampler(n_chains=chains, n_steps=k, n_polish_steps=0, dither=0,
+                            dtype=dtype, chunk_size=chains, random_state=seed)
+        t0 = time.perf_counter()
+        s.sample(region)
+        return time.perf_counter() - t0
+    return max(run(5 + steps) - run(5), 1e-9) / steps
+
+
+def throughput(args):
+    print(f"\n## GEMM limit and sampler throughput ({load()})")
+    print(f"{'N':>5} {'chains':>6} {'dtype':>7} {'path':>16} {'steps/s':>8} {'GFLOP/s':>8} "
+          f"{'limit':>7} {'ratio':>6}")
+    rows = []
+    for n in args.dims:
+        case = linear_quadratic_case(n, random_state=0)
+        T = preconditioner(case.V, n)
+        for dname in args.dtypes:
+            dt = DTYPES[dname]
+            paths = [("auto", "linear-quadratic")]
+            if n in args.autograd_dims:
+                paths.append(("none", "autograd"))
+            for structure, label in paths:
+                region = Region(case.system, case.V, 1.0, transform=T, dtype=dt,
+                                structure=structure)
+                for chains in args.chains:
+                    limit = gemm_rate(chains, n, 2 * n, dt, args.repeats)
+                    steps = max(2, min(args.steps, int(args.steps * (500 / n) ** 2)))
+                    t = np.median([step_time(region, chains, dname, steps, r)
+                                   for r in range(args.repeats)])
+                    gflops = 2.0 * chains * n * 2 * n / t / 1e9
+                    rows.append((n, chains, dname, label, 1 / t, gflops, limit))
+                    print(f"{n:>5} {chains:>6} {dname:>7} {label:>16} {1 / t:>8.2f} "
+                          f"{gflops:>8.1f} {limit:>7.1f} {gflops / limit:>6.2f}", flush=True)
+    return rows
+
+
+def tail_fit(args):
+    print(f"\n## Tail fit per level (confidence {args.confidence}, {load()})")
+    n = 500 if 500 in args.fit_dims else args.fit_dims[0]
+    case = linear_quadratic_case(n, random_state=0)
+    region = Region(case.system, case.V, 1.0, transform=preconditioner(case.V, n))
+    values = LangevinSampler(n_chains=1024, random_state=0).sample(region).values
+    maxima = BlockMaxima().fit_transform(values)
+    times = []
+    for r in range(args.repeats):
+        est = GEVTailEstimator(confidence=args.confidence, random_state=r)
+        t0 = time.perf_counter()
+        est.fit(maxima, dimension=n)
+        times.append(time.perf_counter() - t0)
+    print(f"N={n}: {len(maxima)} block maxima, median fit {np.median(times):.3f} s "
+          f"(min {np.min(times):.3f}, max {np.max(times):.3f}), bound {est.upper_bound_:.6g}, "
+          f"exact {case.ratio_max:.6g}")
+
+
+def full_fit(args):
+    print(f"\n## Full ROACertifier().fit, bracket [0.5, 1], confidence {args.confidence}")
+    print(f"{'N':>5} {'dtype':>7} {'rep':>3} {'fit_s':>8} {'rho':>5} {'bound':>13} "
+          f"{'exact':>13} {'excess':>9} {'valid':>5} {'levels':>6} load")
+    for n in args.fit_dims:
+        case = linear_quadratic_case(n, random_state=0)
+        for dname in args.fit_dtypes:
+            walls = []
+            for r in range(args.fit_repeats):
+                cert = ROACertifier(sampler=LangevinSampler(dtype=dname),
+                                    search=BisectionSearch(rho_low=0.5, rho_high=1.0),
+                                    confidence=args.confidence, random_state=r)
+                t0 = time.perf_counter()
+                cert.fit(case.system, case.V)
+                wall = time.perf_counter() - t0
+                walls.append(wall)
+                res = cert.certificate_
+                bound = res.upper_bound if res is not None else np.nan
+                exact = case.ratio_max
+                print(f"{n:>5} {dname:>7} {r:>3} {wall:>8.1f} {cert.certified_rho_:>5.3g} "
+                      f"{bound:>13.8g} {exact:>13.8g} {(bound - exact) / abs(exact):>9.2e} "
+                      f"{str(bool(bound >= exact)):>5} {len(cert.history_):>6} {load()}",
+                      flush=True)
+            print(f"{n:>5} {dname:>7} median fit_s {np.median(walls):.1f}")
+
+
+RSS_CHILD = """
+import resource, sys, time, torch
+from roacert import LangevinSampler
+from roacert._region import Region, preconditioner
+from roacert.ground_truth import linear_quadratic_case
+n, chains, budget = int(sys.argv[1]), int(sys.argv[2]), int(sys.argv[3])
+case = linear_quadratic_case(n, random_state=0)
+region = Region(case.system, case.V, 1.0, transform=preconditioner(case.V, n))
+base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+s = LangevinSampler(n_chains=chains, n_steps=3, n_polish_steps=3, memory_budget=budget,
+                    random_state=0)
+t0 = time.perf_counter()
+res = s.sample(region)
+peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+print(base / 1024, peak / 1024, res.diagnostics["n_chunks"], time.perf_counter() - t0)
+"""
+
+
+def rss(args):
+    print(f"\n## Peak RSS, N={args.rss_dim}, {args.rss_chains} chains, float64")
+    print(f"{'budget_MiB':>10} {'chunks':>6} {'rss_before_MiB':>14} {'peak_rss_MiB':>12} "
+          f"{'sample_s':>8}")
+    for budget in args.rss_budgets:
+        out = subprocess.run([sys.executable, "-c", RSS_CHILD, str(args.rss_dim),
+                              str(args.rss_chains), str(budget * 2**20)],
+                             capture_output=True, text=True, check=True).stdout.split()
+        base, peak, chunks, secs = float(out[0]), float(out[1]), int(out[2]), float(out[3])
+        print(f"{budget:>10} {chunks:>6} {base:>14.0f} {peak:>12.0f} {secs:>8.1f}", flush=True)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--dims", type=int, nargs="+", default=[100, 500, 1000, 2000])
+    ap.add_argument("--chains", type=int, nargs="+", default=[1024, 4096])
+    ap.add_argument("--dtypes", nargs="+", default=["float64", "float32"],
+                    choices=list(DTYPES))
+    ap.add_argument("--autograd-dims", type=int, nargs="*", default=[100, 500])
+    ap.add_argument("--steps", type=int, default=20,
+                    help="timed steps at N=500 (scaled by (500/N)^2, at least 2)")
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--confidence", type=float, default=0.9999)
+    ap.add_argument("--fit-dims", type=int, nargs="*", default=[500, 2000])
+    ap.add_argument("--fit-dtypes", nargs="+", default=["float64"], choices=list(DTYPES))
+    ap.add_argument("--fit-repeats", type=int, default=1)
+    ap.add_argument("--rss-dim", type=int, default=2000)
+    ap.add_argument("--rss-chains", type=int, default=4096)
+    ap.add_argument("--rss-budgets", type=int, nargs="*", default=[512, 4096],
+                    help="memory_budget values in MiB (empty: skip)")
+    ap.add_argument("--threads", type=int, default=None)
+    ap.add_argument("--skip", nargs="*", default=[],
+                    choices=["throughput", "tail", "fit", "rss"])
+    args = ap.parse_args(argv)
+    if args.threads:
+        torch.set_num_threads(args.threads)
+    print(f"# roacert bench_throughput | torch {torch.__version__} | threads "
+          f"{torch.get_num_threads()} | cpus {os.cpu_count()} | "
+          f"{platform.processor() or platform.machine()} | {load()}")
+    for dname, dt in DTYPES.items():
+        print(f"GEMM 2048^3 {dname}: {gemm_rate(2048, 2048, 2048, dt, args.repeats):.1f} GFLOP/s")
+    if "throughput" not in args.skip:
+        throughput(args)
+    if "tail" not in args.skip:
+        tail_fit(args)
+    if "fit" not in args.skip and args.fit_dims:
+        full_fit(args)
+    if "rss" not in args.skip and args.rss_budgets:
+        rss(args)
+
+
+if __name__ == "__main__":
+    main()
