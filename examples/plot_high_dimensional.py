@@ -57,27 +57,39 @@ if cr is not None:
 # A slice through the origin, and the counterexamples
 # ---------------------------------------------------
 # Left: the certified set (a ball, since ``V = |x|^2``) and the true region of
-# attraction on the plane of the first two coordinates. Right: the
-# counterexamples of the rejected levels, projected on the same coordinates;
-# they sit where the rotated box is narrowest, along the direction ``U e_i`` of
-# the smallest ``a_i / b_i``.
+# attraction on the plane of the first two coordinates; the counterexamples
+# found at rejected levels are drawn projected onto that plane, so they may
+# fall inside the disc. Right: the same counterexamples in the rotated
+# coordinates ``y = U^T x`` of the two narrowest sides of the true box
+# ``|y_i| < sqrt(a_i / b_i)``. The counterexamples of the levels just above
+# ``rho*`` sit just past the narrowest side, the one that limits the certified
+# level; those of much larger levels (lighter colours) may leave the box through
+# a side not drawn here.
 def in_true_roa(X):
     """Exact membership: ``|y_i| < sqrt(a_i / b_i)`` with ``y = U^T x``."""
     Y = np.asarray(X) @ system.U
     return np.all(np.abs(Y) < np.sqrt(system.a / system.b), axis=1)
 
 
+half = np.sqrt(system.a / system.b)  # half-widths of the true box in y
+r = 2.2 * np.sqrt(case.rho_star)
 fig, (ax0, ax1) = plt.subplots(1, 2, figsize=(12, 5))
-plot_certified_region(cert, ax0, true_roa=in_true_roa, n_grid=150)
+plot_certified_region(cert, ax0, true_roa=in_true_roa, n_grid=150, xlim=(-r, r),
+                      ylim=(-r, r))
 ax0.legend(loc="lower right", fontsize=8)
-found = np.array([r.counterexample for r in cert.results_ if r.counterexample is not None])
+found = np.array([res.counterexample for res in cert.results_
+                  if res.counterexample is not None])
+i, j = np.argsort(half)[:2]  # the two narrowest sides
 if found.size:
-    plot_projection(found, ax1, values=np.linalg.norm(found, axis=1),
+    Y = found @ system.U
+    plot_projection(Y, ax1, dims=(i, j), values=np.linalg.norm(found, axis=1),
                     label="counterexamples (colour: |x|)")
-    weakest = system.U[:, np.argmin(system.a / system.b)] * np.sqrt(case.rho_star)
-    ax1.plot([-weakest[0], weakest[0]], [-weakest[1], weakest[1]], "k--", lw=1,
-             label=r"$\pm\sqrt{\rho^*}\,U e_{i^*}$ (projected)")
-    ax1.legend(fontsize=8)
-    ax1.set_title("counterexamples, projected on $x_1, x_2$", fontsize=10)
+    ax1.add_patch(plt.Rectangle((-half[i], -half[j]), 2 * half[i], 2 * half[j], fill=False,
+                                ls="--", color="k", label="true ROA (rotated box)"))
+    ax1.set_xlabel(f"$y_{{{i + 1}}}$ (narrowest side)")
+    ax1.set_ylabel(f"$y_{{{j + 1}}}$ (second narrowest)")
+    ax1.legend(fontsize=8, loc="upper left")
+    ax1.set_aspect("equal")
+    ax1.set_title("counterexamples in rotated coordinates", fontsize=10)
 fig.tight_layout()
 plt.show()

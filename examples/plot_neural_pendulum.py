@@ -106,7 +106,7 @@ def converges(X, t_end=12.0, dt=0.04):
 
 
 fig, (ax0, ax1) = plt.subplots(1, 2, figsize=(12, 5))
-plot_certified_region(cert, ax0, xlim=(-3, 3), ylim=(-4, 4), n_grid=90,
+plot_certified_region(cert, ax0, xlim=(-6, 6), ylim=(-6, 6), n_grid=100,
                       true_roa=converges)
 ax0.set_xlabel(r"$\theta$")
 ax0.set_ylabel(r"$\dot\theta$")
@@ -118,6 +118,12 @@ fig.tight_layout()
 plt.show()
 
 # %%
+# The certified ellipse is a small part of the simulated region: the quadratic
+# of the linearization ignores the nonlinearity and the saturation; the
+# counterexamples show where it stops decreasing. A richer candidate (for
+# instance a :class:`~roacert.lyapunov.DictGramLyapunov` trained on this closed
+# loop) can certify more, with the same code.
+#
 # The certificate is about this network with these weights, evaluated in
 # float64: retrain or quantise the controller and it must be certified again.
 # ``cert.to_json("pendulum.json")`` keeps an audit record of it.

@@ -1,8 +1,8 @@
 """Run every gallery example headless in a subprocess (``MPLBACKEND=Agg``).
 
 Each example must exit 0 and leave at least one figure open (the runner saves
-them, so a figure that cannot be drawn fails too). The examples that take more
-than ~15 s of CPU on two cores are marked ``slow``: run them with
+them, so a figure that cannot be drawn fails too). All but the two cheapest
+examples are marked ``slow`` (see ``FAST``): run them with
 ``pytest -m slow tests/test_examples.py``.
 """
 
@@ -15,10 +15,11 @@ import pytest
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 
-# CPU seconds measured on the 2-core CI machine (user time), to decide the marks:
-# tail diagnostics 6, high-dimensional 15, dask 18, grid search 25,
-# Van der Pol 55, neural pendulum 60-100.
-FAST = {"plot_tail_diagnostics.py"}
+# CPU seconds of each example measured on the 2-core development machine (process
+# time), to decide the marks: tail diagnostics 5, high-dimensional 12, Dask 15,
+# grid search 18, neural pendulum 32, Van der Pol 44. The two cheapest run by
+# default; the others are `slow`.
+FAST = {"plot_tail_diagnostics.py", "plot_high_dimensional.py"}
 
 RUNNER = r"""
 import os, runpy, sys
