@@ -226,9 +226,9 @@ class ROACertifier(BaseEstimator):
     independent chain results, is negative. Each chain contributes one value: its
     polished best state after one small random perturbation (the sampler's
     ``dither``), so the values follow a continuous law whose right endpoint is
-    the local maximum the chain reached. The default bound is the larger of an
-    order-statistic bound with the structural tail exponent ``(d + 1) / 2`` and,
-    when the goodness of fit passes, the GEV profile-likelihood bound. It holds
+    the local maximum the chain reached. The default bound is the order-statistic
+    bound with the structural tail exponent ``(d + 1) / 2`` (the GEV fit, its
+    profile-likelihood bound and goodness of fit are reported beside it). It holds
     with the stated confidence under three assumptions: the chain results are
     independent (they are by construction), their maxima lie in the domain of
     attraction of a GEV law with a finite endpoint (tested by a calibrated
@@ -356,6 +356,10 @@ class ROACertifier(BaseEstimator):
         maxima = blocks.transform(sample.values)
         tail = clone(tail_proto).set_params(random_state=seed)
         tail.fit(maxima, dimension=region.manifold_dim)
+        shape = float(getattr(tail, "shape_", np.nan))
+        if np.isfinite(shape):
+            common["evidence"] = evidence = coverage_evidence(
+                sample, region.manifold_dim, fitted_shape=shape, n_blocks=len(maxima))
         stats = {
             "shape": float(tail.shape_), "loc": float(tail.loc_), "scale": float(tail.scale_),
             "endpoint": float(tail.endpoint_), "upper_bound": float(tail.upper_bound_),
@@ -366,6 +370,7 @@ class ROACertifier(BaseEstimator):
             "infinite_reason": tail.infinite_reason_,
         }
         stats["bound_method"] = getattr(tail, "bound_method_", None)
+        stats["atoms"] = getattr(tail, "atoms_", None)
         relies_on_gev = bool(getattr(tail, "relies_on_gev_", True))
         bound = float(tail.upper_bound_)
         if not np.isfinite(bound):
@@ -385,7 +390,9 @@ class ROACertifier(BaseEstimator):
                 f"upper bound {bound:.4g} is not negative (no counterexample seen)")
         else:
             status, reason = "certified", (
-                f"upper bound {bound:.4g} < 0 at {confidence:g} ({stats['bound_method']})")
+                f"upper bound {bound:.4g} < 0 at {confidence:g} ({stats['bound_method']}"
+                + (", tied maxima: the monitored quantity is flat at its top)"
+                   if stats["atoms"] else ")"))
         return LevelResult(status=status, reason=reason, upper_bound=bound,
                            counterexample=None, tail=stats,
                            time_s=time.perf_counter() - t0, **common)

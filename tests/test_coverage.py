@@ -56,16 +56,22 @@ def test_larger_exponent_only_raises_the_bound():
 
 
 @pytest.mark.parametrize("xi", [-0.7, -1.5])
-def test_combined_default_is_at_least_the_order_statistic_bound(xi):
-    # With a structural exponent the combined bound is max(order statistic, profile
-    # when the fit passes): its coverage is at least the order-statistic bound's.
+def test_combined_default_is_the_structural_order_statistic_bound(xi):
+    # With a structural exponent the combined bound is the order-statistic bound with
+    # that exponent (its coverage is the one measured above); the profile bound is
+    # still computed and reported. Without one it is max(order statistic, profile)
+    # when the fit passes.
     for seed in range(5):
         x = gev_rvs(xi, 0.0, 1.0, size=80, random_state=seed)
         est = GEVTailEstimator(confidence=0.99, tail_exponent=-1.0 / xi,
                                n_gof_bootstrap=19, random_state=seed).fit(x)
-        assert est.upper_bound_ >= est.bound_order_statistic_
-        if est.gof_passed_ and math.isfinite(est.bound_profile_):
-            assert est.upper_bound_ >= est.bound_profile_
+        assert est.upper_bound_ == est.bound_order_statistic_
+        assert not est.relies_on_gev_ and not math.isnan(est.bound_profile_)
+        plug = GEVTailEstimator(confidence=0.99, n_gof_bootstrap=19,
+                                random_state=seed).fit(x)
+        if plug.gof_passed_ and math.isfinite(plug.bound_profile_):
+            assert plug.upper_bound_ == max(plug.bound_profile_,
+                                            plug.bound_order_statistic_)
 
 
 PROFILE_CELLS = [-1.5]  # at xi = -1 the profile bound alone under-covers (0.92 at 0.99)

@@ -99,3 +99,17 @@ def test_separable_cubic_bound_is_valid_and_tight(region):
     res = ROACertifier(region=region, random_state=0).certify_level(
         case.system, case.V, 1.1 * case.rho_star)
     assert res.status == "rejected"
+
+
+@pytest.mark.parametrize("region", ["sublevel", "boundary"])
+def test_isotropic_system_with_constant_decay_ratio_certifies(region):
+    # f = -x, V = |x|^2: Vdot / V = -2 everywhere and Vdot = -2 rho on {V = rho}; the
+    # chain values are exactly tied (an atom), which the structural order-statistic
+    # bound handles: the bound is the value itself.
+    from roacert.systems import LinearSystem
+
+    system = LinearSystem(-np.eye(4))
+    V = QuadraticLyapunov(np.eye(4))
+    res = ROACertifier(region=region, random_state=0).certify_level(system, V, 1.0)
+    assert res.status == "certified", res.reason
+    assert np.isclose(res.upper_bound, -2.0, rtol=1e-12)

@@ -86,17 +86,14 @@ def test_scaling_V_scales_the_level(seed, scale):
 
 @settings(max_examples=25, **SETTINGS)
 @given(xi=st.floats(-0.9, -0.1), n=st.integers(30, 200), seed=st.integers(0, 2**31 - 1),
-       method=st.sampled_from(["profile", "order_statistic"]))
+       method=st.sampled_from(["combined", "profile", "order_statistic"]))
 def test_bound_grows_with_confidence(xi, n, seed, method):
     _check_monotone_in_confidence(xi, n, seed, method)
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "combined bound sets an infinite profile bound aside under a structural exponent, so "
-    "a finite profile bound at a lower confidence can exceed the bound at a higher one "
-    "(found by hypothesis: xi=-0.25, n=30, seed=0); fix: restrict the profile to "
-    "xi <= -1/a under the structural exponent a"))
 def test_combined_bound_grows_with_confidence():
+    # found by hypothesis: the combined bound once set an infinite profile bound
+    # aside, so a finite profile bound at 0.8 exceeded the bound at 0.9
     _check_monotone_in_confidence(-0.25, 30, 0, "combined")
 
 

@@ -85,14 +85,34 @@ def test_heavy_tail_gives_infinite_bound():
     (np.r_[np.arange(48.0), 47.0, 47.0][::-1].copy(), "tied"),
 ])
 def test_degenerate_input_never_certifies(x, word):
+    # without a structural exponent nothing finite holds for degenerate input
     est = GEVTailEstimator(n_gof_bootstrap=19, random_state=0)
     if np.isnan(x).any():
         with pytest.raises(ValueError):
             est.fit(x)
         return
-    est.fit(x, dimension=2)
+    est.fit(x)
     assert est.upper_bound_ == math.inf
     assert word in est.infinite_reason_
+
+
+@pytest.mark.parametrize("x, expected", [
+    (np.full(50, -1.0), -1.0),                      # constant quantity: bound = the value
+    (np.r_[np.zeros(25), np.ones(25)], 1.0),        # two atoms: the top one is tied
+    (np.r_[np.arange(48.0), 47.0, 47.0], None),     # tied top, continuous below
+])
+def test_atoms_with_structural_exponent_use_the_order_statistic_bound(x, expected):
+    est = GEVTailEstimator(n_gof_bootstrap=19, random_state=0).fit(x, dimension=2)
+    assert est.bound_method_ == "order_statistic" and not est.relies_on_gev_
+    assert est.atoms_ and est.infinite_reason_ is None
+    assert not est.gof_passed_
+    r = order_statistic_bound(x, est.confidence, tail_exponent=1.5, allow_atoms=True)
+    assert est.upper_bound_ == r.value >= x.max()
+    if expected is not None:
+        assert est.upper_bound_ == expected
+    # too few maxima stay infinite even with a structural exponent
+    short = GEVTailEstimator(n_gof_bootstrap=19).fit(np.full(5, -1.0), dimension=2)
+    assert math.isinf(short.upper_bound_) and "too few" in short.infinite_reason_
 
 
 @pytest.mark.parametrize("method", ["combined", "profile", "order_statistic", "bootstrap"])

@@ -34,6 +34,8 @@ DEGENERATE = {
     "tied top": (np.r_[-np.arange(1.0, 50.0), -1.0], "tied"),
 }
 
+ATOMS = ("all equal", "two values", "tied top")
+
 BOUNDS = [
     lambda x: profile_endpoint_bound(x, 0.99),
     lambda x: order_statistic_bound(x, 0.99, tail_exponent=1.5),
@@ -65,9 +67,17 @@ def test_estimator_infinite_with_reason_or_clear_error(case, method):
             est.fit(x, dimension=2)
         return
     est.fit(x, dimension=2)
+    assert not est.gof_passed_
+    if case in ATOMS and method in ("combined", "order_statistic"):
+        # atoms are a tail exponent 0 < (d + 1) / 2: the structural order-statistic
+        # bound stays conservative, never below the sample maximum
+        assert word in est.atoms_ and est.bound_method_ == "order_statistic"
+        assert math.isfinite(est.upper_bound_) and est.upper_bound_ >= x.max()
+        assert not est.relies_on_gev_
+        return
     assert est.upper_bound_ == math.inf
     assert word in est.infinite_reason_
-    assert not est.gof_passed_ and est.bound_method_ is None
+    assert est.bound_method_ is None
 
 
 @settings(max_examples=40, deadline=None)
@@ -79,8 +89,14 @@ def test_few_distinct_values_never_give_a_finite_bound(values, confidence):
     if np.unique(x).size >= 10 and np.count_nonzero(x == x.max()) == 1:
         return  # 10 or 11 distinct values with a unique maximum: not degenerate
     est = GEVTailEstimator(confidence=confidence, n_gof_bootstrap=9,
-                           random_state=0).fit(x, dimension=3)
+                           random_state=0).fit(x)
     assert math.isinf(est.upper_bound_)
+    # with a structural exponent the atoms get the order-statistic bound, which is
+    # never below the sample maximum (and infinite for fewer than 10 maxima)
+    est = GEVTailEstimator(confidence=confidence, n_gof_bootstrap=9,
+                           random_state=0).fit(x, dimension=3)
+    assert est.upper_bound_ >= x.max()
+    assert math.isfinite(est.upper_bound_) == (x.size >= 10)
 
 
 # ---------------------------------------------------------------- certifier status
@@ -106,11 +122,21 @@ def linear2():
     return linear_quadratic_case(2, random_state=0)
 
 
+@pytest.mark.parametrize("values, expected", [
+    (np.full(400, -1.0), -1.0),  # a constant monitored quantity
+    (np.r_[np.full(200, -2.0), np.full(200, -1.0)], -1.0),  # block maxima -2 and -1
+])
+def test_certifier_certifies_a_flat_top_at_its_value(linear2, values, expected):
+    cert = ROACertifier(sampler=FixedValuesSampler(values=values), random_state=0,
+                        tail_estimator=GEVTailEstimator(n_gof_bootstrap=19))
+    res = cert.certify_level(linear2.system, linear2.V, 1.0)
+    assert res.status == "certified" and res.upper_bound == expected
+    assert res.tail["atoms"] and "tied maxima" in res.reason
+
+
 @pytest.mark.parametrize("values, word", [
-    (np.full(400, -1.0), "equal"),
-    (np.r_[np.full(200, -2.0), np.full(200, -1.0)], "distinct"),  # block maxima -2 and -1
-    (np.r_[np.full(40, -2.0), -np.linspace(1.0, 1.5, 40)], "too few"),  # 10 blocks
     (-np.linspace(1.0, 1.1, 56), "too few"),  # 7 blocks
+    (np.full(56, -1.0), "too few"),  # 7 blocks, flat
 ])
 def test_certifier_status_inconclusive_on_degenerate_values(linear2, values, word):
     cert = ROACertifier(sampler=FixedValuesSampler(values=values), random_state=0,

@@ -86,6 +86,16 @@ def _check_confidence(confidence):
         raise ValueError(f"confidence must lie in (0, 1), got {confidence!r}.")
 
 
+def _hard_degenerate_reason(x):
+    """Why ``x`` supports no bound at all (non-finite values, too few maxima), else None."""
+    x = np.asarray(x, dtype=float)
+    if not np.isfinite(x).all():
+        return "the block maxima contain NaN or infinite values"
+    if x.size < MIN_BLOCK_MAXIMA:
+        return f"too few block maxima (n < {MIN_BLOCK_MAXIMA})"
+    return None
+
+
 def _degenerate_reason(x):
     """Return a sentence saying why ``x`` cannot support a finite bound, else None.
 
@@ -248,7 +258,7 @@ def order_statistic_factor(k, tail_exponent, confidence):
     return math.inf if denom <= 0 else 1.0 / denom
 
 
-def order_statistic_bound(x, confidence=0.99, k=None, tail_exponent=None):
+def order_statistic_bound(x, confidence=0.99, k=None, tail_exponent=None, allow_atoms=False):
     """Order-statistic (de Haan / Robson-Whitlock type) upper bound on the endpoint.
 
     Parameters
@@ -263,6 +273,13 @@ def order_statistic_bound(x, confidence=0.99, k=None, tail_exponent=None):
         ``a`` in ``P(Y > y* - eps) ~ eps^a`` (``a = -1/xi`` for a GEV); default is
         the plug-in ``-1/xi_hat`` of the restricted fit (``a >= 1``; ``inf`` and so an
         infinite bound when the fit is Gumbel).
+    allow_atoms : bool, default=False
+        Accept ties and few distinct values (atoms) when ``tail_exponent`` is
+        given. An atom at the top of the law is a tail exponent of 0, below any
+        ``a > 0``, so the bound stays conservative (it is ``M1`` when the ``k``
+        largest maxima are tied); non-finite values and ``n < 10`` are still
+        refused. Ignored without ``tail_exponent`` (the plug-in exponent needs a
+        GEV fit, which atoms do not support).
 
     Returns
     -------
@@ -295,7 +312,10 @@ def order_statistic_bound(x, confidence=0.99, k=None, tail_exponent=None):
     x = _as_sample(x)
     _check_confidence(confidence)
     n = x.size
-    reason = _degenerate_reason(x)
+    if allow_atoms and tail_exponent is not None:
+        reason = _hard_degenerate_reason(x)
+    else:
+        reason = _degenerate_reason(x)
     k_used = default_k(n) if k is None else int(k)
     if reason is not None:
         return EndpointBound(math.inf, confidence, "order_statistic", reason, k=k_used,

@@ -11,6 +11,7 @@ from sklearn.utils.validation import check_array, check_is_fitted, validate_data
 
 from roacert.tail._bounds import (
     _degenerate_reason,
+    _hard_degenerate_reason,
     default_k,
     order_statistic_bound,
     percentile_bootstrap_bound,
@@ -38,14 +39,17 @@ class GEVTailEstimator(DensityMixin, BaseEstimator):
     method : {"combined", "profile", "order_statistic", "bootstrap"}, \
             default="combined"
         How ``upper_bound_`` is computed: ``"profile"`` likelihood of the endpoint,
-        ``"order_statistic"`` bound from the ``k`` largest maxima, ``"combined"`` the
-        larger of the two (the profile bound counts only while the goodness of fit
-        passes; with a structural tail exponent, from ``dimension`` or
-        ``tail_exponent``, an infinite profile bound, which says only that the data
-        alone cannot exclude ``xi = 0``, is set aside: the structural exponent
-        excludes it; without one, a rejected fit gives ``inf``), or ``"bootstrap"``, the paper's non-parametric percentile
-        bootstrap, **kept only to reproduce the paper: it under-covers** (Bickel and
-        Freedman 1981; 0.79 for a nominal 0.99 at ``xi = -0.7``).
+        ``"order_statistic"`` bound from the ``k`` largest maxima, ``"combined"``:
+        with a structural tail exponent (from ``dimension`` or ``tail_exponent``)
+        the order-statistic bound with that exponent, which needs no GEV fit and
+        accepts atoms (the profile bound is still computed and reported in
+        ``bound_profile_``; counting it only while it is finite would make the bound
+        non-monotone in ``confidence``); without one, the larger of the
+        order-statistic bound with the plug-in exponent and the profile bound,
+        both resting on the GEV fit, so a rejected goodness of fit gives ``inf``.
+        ``"bootstrap"`` is the paper's non-parametric percentile bootstrap, **kept
+        only to reproduce the paper: it under-covers** (Bickel and Freedman 1981;
+        0.79 for a nominal 0.99 at ``xi = -0.7``).
     gof : {"ad", "cvm", "ks"}, default="ad"
         Goodness-of-fit statistic: Anderson-Darling, Cramer-von Mises or
         Kolmogorov-Smirnov, calibrated by a parametric bootstrap. Anderson-Darling
@@ -119,6 +123,10 @@ class GEVTailEstimator(DensityMixin, BaseEstimator):
         Boundary of the restricted shape range holding the fit, if any.
     infinite_reason_ : str or None
         Why ``upper_bound_`` is infinite; ``None`` when it is finite.
+    atoms_ : str or None
+        When the maxima have atoms (ties at the top, fewer than 10 distinct values,
+        zero spread) and a structural exponent allowed the order-statistic bound
+        anyway, the sentence describing the atoms; else ``None``.
     n_samples_ : int
         Number of block maxima.
     loglik_ : float
@@ -139,14 +147,21 @@ class GEVTailEstimator(DensityMixin, BaseEstimator):
     :class:`BlockMaxima`) and identically distributed, approximately GEV with
     ``xi <= 0``; the goodness-of-fit test is evidence for the GEV part, not proof.
     Proved by construction: ``upper_bound_`` is never below the sample maximum, the
-    profile and combined bounds are never below ``endpoint_``, and degenerate input
-    (fewer than 10 maxima, zero spread, atoms such as a tied maximum or fewer than
-    10 distinct values) never gives a finite bound. Not proved: the nominal
+    profile bound is never below ``endpoint_``, non-finite input and fewer than 10
+    maxima never give a finite bound, and atoms (zero spread, a tied maximum, fewer
+    than 10 distinct values) give a finite bound only through the order-statistic
+    bound with a structural exponent: an atom at the top of the law is a tail
+    exponent 0, below any ``a``, so that bound stays conservative (a monitored
+    quantity that is constant on the set, such as ``Vdot / V = -2`` for
+    ``f(x) = -x`` and ``V = |x|^2``, gives exactly tied maxima). Not proved: the nominal
     coverage. The profile bound's chi-square calibration is asymptotic and the MLE is
     non-regular for ``xi <= -1/2``; the order-statistic bound is asymptotic in
     ``n`` and conservative only when ``a`` is an upper bound on the true tail
     exponent (``a = (d + 1) / 2`` for a non-degenerate maximum on the boundary of a
-    ``d``-dimensional searched set, paper Section 3, Theorem 1); the measured
+    ``d``-dimensional searched set, paper Section 3, Theorem 1; flat directions only
+    lower the true exponent, but a non-smooth ``f`` or ``V``, e.g. a ReLU network,
+    can have kinks where the value drops linearly, up to ``a = d``: pass
+    ``tail_exponent=d`` there); the measured
     coverages are in ``STATISTICS.md`` section 3. Above all, the bound concerns the
     *sampled* law: a region where the true maximum lies that no chain visits is
     invisible to the fit and to the test ("an estimate of a bound is not a bound",
@@ -286,6 +301,9 @@ class GEVTailEstimator(DensityMixin, BaseEstimator):
             a = math.inf
         self.tail_exponent_ = a
 
+        structural = self.tail_exponent is not None or dimension is not None
+        k = default_k(n) if self.k_order is None else self.k_order
+        self.atoms_ = None
         if reason is not None:
             self.bound_profile_ = self.bound_order_statistic_ = math.inf
             self.upper_bound_ = math.inf
@@ -294,9 +312,21 @@ class GEVTailEstimator(DensityMixin, BaseEstimator):
             self.gof_passed_ = False
             self.bound_method_ = None
             self.relies_on_gev_ = False
+            if (structural and self.method in ("combined", "order_statistic")
+                    and _hard_degenerate_reason(x) is None and k <= n):
+                # Atoms (ties, few distinct values: e.g. a monitored quantity that is
+                # constant on the set) rule out a GEV, not the order-statistic bound:
+                # an atom at the top is a tail exponent 0 < a, so the structural
+                # bound stays conservative.
+                b_ord = order_statistic_bound(x, self.confidence, k=k, tail_exponent=a,
+                                              allow_atoms=True)
+                self.bound_order_statistic_ = b_ord.value
+                self.upper_bound_ = float(b_ord.value)
+                self.bound_method_ = "order_statistic"
+                self.atoms_ = reason
+                self.infinite_reason_ = None if math.isfinite(b_ord.value) else reason
             return self
 
-        k = default_k(n) if self.k_order is None else self.k_order
         if k > n:
             raise ValueError(f"k_order={k} exceeds the number of block maxima n={n}.")
         if not fit.converged:
@@ -309,7 +339,6 @@ class GEVTailEstimator(DensityMixin, BaseEstimator):
         self.gof_pvalue_ = res.pvalue
         self.gof_passed_ = bool(res.pvalue >= self.gof_level)
 
-        structural = self.tail_exponent is not None or dimension is not None
         b_prof = profile_endpoint_bound(x, self.confidence)
         b_ord = order_statistic_bound(x, self.confidence, k=k, tail_exponent=a)
         self.bound_profile_ = b_prof.value
@@ -321,19 +350,21 @@ class GEVTailEstimator(DensityMixin, BaseEstimator):
             bounds = [b_ord]
         elif self.method == "combined":
             bounds = [b_ord]
-            if not self.gof_passed_:
+            if structural:
+                # The structural exponent (a smooth function on a compact set,
+                # xi = -1/a) carries the bound alone: it needs no GEV fit, and a
+                # profile bound that counts only while finite would make the bound
+                # non-monotone in the confidence (finite at 0.8, infinite at 0.9).
+                # The profile bound stays reported in ``bound_profile_``.
+                pass
+            elif not self.gof_passed_:
                 # The GEV model is rejected: its profile bound means nothing, and a
                 # plug-in tail exponent taken from it neither.
-                if not structural:
-                    reasons.append(
-                        "goodness of fit rejected the GEV model (p = "
-                        f"{self.gof_pvalue_:.3g}) and no structural tail exponent "
-                        "(dimension or tail_exponent) was given")
-                    bounds = []
-            elif math.isinf(b_prof.value) and structural:
-                # The data alone cannot exclude xi = 0, but the structural exponent
-                # (a smooth function on a compact set, xi = -1/a) does.
-                pass
+                reasons.append(
+                    "goodness of fit rejected the GEV model (p = "
+                    f"{self.gof_pvalue_:.3g}) and no structural tail exponent "
+                    "(dimension or tail_exponent) was given")
+                bounds = []
             else:
                 bounds.append(b_prof)
         else:
