@@ -1,0 +1,80 @@
+"""DictGramLyapunov: level objective (area under a decrease penalty) and the paper's hinge."""
+
+import numpy as np
+import pytest
+import torch
+from sklearn.utils._param_validation import InvalidParameterError
+
+from roacert.lyapunov import DictGramLyapunov, QuadraticLyapunov, exact_level_2d, lie_derivative
+from roacert.systems import LinearSystem
+
+
+@pytest.fixture(autouse=True)
+def one_thread():
+    # Small full-batch problems: one thread avoids spin-waiting on busy shared cores.
+    n = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(n)
+
+
+def test_level_objective_keeps_the_linearization_quadratic(vdp):
+    V = DictGramLyapunov(degree=2, n_iter=100, n_samples=2000, random_state=0).fit(vdp)
+    P = QuadraticLyapunov.from_linearization(vdp).P
+    np.testing.assert_allclose(V.hessian_at_origin(), 2 * P, rtol=1e-12)
+    assert np.linalg.eigvalsh(V.Q_).min() > 0
+    # Vdot < 0 close to the origin in every direction.
+    t = np.linspace(0, 2 * np.pi, 64, endpoint=False)
+    x = torch.as_tensor(1e-3 * np.stack((np.cos(t), np.sin(t)), axis=1))
+    _, vdot = lie_derivative(vdp, V, x)
+    assert bool((vdot < 0).all())
+    assert np.isfinite(V.level_) and V.level_ > 0
+    assert 0 < V.level_area_share_ <= 1
+
+
+def test_level_objective_is_reproducible(vdp):
+    kw = dict(degree=2, n_iter=50, n_samples=1000, random_state=3)
+    V1 = DictGramLyapunov(**kw).fit(vdp)
+    V2 = DictGramLyapunov(**kw).fit(vdp)
+    np.testing.assert_array_equal(V1.Q_, V2.Q_)
+    assert V1.loss_curve_ == V2.loss_curve_
+
+
+def test_level_objective_beats_hinge_on_van_der_pol(vdp):
+    kw = dict(degree=3, n_iter=400, n_samples=3000, random_state=0)
+    level = DictGramLyapunov(objective="level", **kw).fit(vdp)
+    hinge = DictGramLyapunov(objective="hinge", **kw).fit(vdp)
+    area_level = exact_level_2d(vdp, level, n_r=400, n_theta=400)[1]
+    area_hinge = exact_level_2d(vdp, hinge, n_r=400, n_theta=400)[1]
+    assert area_level > area_hinge
+    assert area_level / vdp.roa_area() > 0.6
+
+
+@pytest.mark.slow
+def test_level_objective_reaches_80_percent_of_the_true_roa(vdp):
+    # The settings of benchmarks/vdp_tightness.py.
+    V = DictGramLyapunov(objective="level", degree=3, n_iter=3000, n_samples=10000,
+                         random_state=0).fit(vdp)
+    _, area = exact_level_2d(vdp, V)
+    assert area / vdp.roa_area() >= 0.8
+
+
+def test_hinge_default_margin_is_the_papers(vdp):
+    a = DictGramLyapunov(objective="hinge", n_iter=30, random_state=0).fit(vdp)
+    b = DictGramLyapunov(objective="hinge", eps=0.1, n_iter=30, random_state=0).fit(vdp)
+    np.testing.assert_array_equal(a.Q_, b.Q_)
+    assert np.isnan(a.level_)
+
+
+def test_objective_is_validated(vdp):
+    with pytest.raises(InvalidParameterError):
+        DictGramLyapunov(objective="area").fit(vdp)
+
+
+def test_sample_radius_is_used_and_degree_one_works():
+    system = LinearSystem.random_dense(3, random_state=0)
+    V = DictGramLyapunov(degree=1, n_iter=20, n_samples=500, sample_radius=2.0,
+                         random_state=0).fit(system)
+    assert V.sample_radius_ == 2.0
+    np.testing.assert_allclose(V.Q_, QuadraticLyapunov.from_linearization(system).P,
+                               rtol=1e-9)
