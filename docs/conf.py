@@ -86,3 +86,16 @@ except ImportError:  # the [docs] extra without the theme: Sphinx's default
 html_static_path = ["_static"]
 html_title = f"roacert {release}"
 html_show_sourcelink = False
+
+
+
+def _skip_metadata_requests(app, what, name, obj, skip, options):
+    """Hide scikit-learn's generated ``set_*_request`` methods (metadata routing):
+    their docstrings point into scikit-learn's own glossary."""
+    if name.startswith("set_") and name.endswith("_request"):
+        return True
+    return None
+
+
+def setup(app):
+    app.connect("autodoc-skip-member", _skip_metadata_requests)

@@ -73,7 +73,9 @@ for params in grid:
     cert = clone(base).set_params(**params)
     t0 = time.perf_counter()
     cert.fit(system, V)
-    rows.append({**params, "rho": cert.certified_rho_, "time": time.perf_counter() - t0})
+    cr = cert.certificate_
+    rows.append({**params, "rho": cert.certified_rho_, "time": time.perf_counter() - t0,
+                 "slack": cr.upper_bound - cr.max_observed if cr is not None else np.nan})
     print(f"T={params['sampler__temperature']:<5} chains={params['sampler__n_chains']:<4} "
           f"rho={cert.certified_rho_:.4g} ({rows[-1]['time']:.1f} s)")
 assert all(r["rho"] <= RHO_EXACT for r in rows)
@@ -82,18 +84,21 @@ assert all(r["rho"] <= RHO_EXACT for r in rows)
 # Certified share of ``rho*`` per setting
 # ---------------------------------------
 # Within the bracket ``[1, 4]`` and a 2% tolerance every setting reaches the
-# same level here; what differs is the cost.
+# same level here. What differs is the cost (printed above; wall times depend on
+# the machine's load) and the slack of the certificate: how far its upper bound
+# lies above the largest value the chains saw (smaller is tighter).
 fig, (ax0, ax1) = plt.subplots(1, 2, figsize=(11, 4))
 for n_chains, marker in ((96, "o"), (192, "s")):
     sel = [r for r in rows if r["sampler__n_chains"] == n_chains]
     temps = [r["sampler__temperature"] for r in sel]
     ax0.plot(temps, [r["rho"] / RHO_EXACT for r in sel], marker=marker,
              label=f"{n_chains} chains")
-    ax1.plot(temps, [r["time"] for r in sel], marker=marker, label=f"{n_chains} chains")
+    ax1.plot(temps, [r["slack"] for r in sel], marker=marker, label=f"{n_chains} chains")
 ax0.axhline(1.0, color="k", lw=0.8, ls="--", label="exact largest level")
 ax0.set_ylabel(r"certified $\rho$ / $\rho^*$")
 ax0.set_ylim(0.8, 1.02)
-ax1.set_ylabel("fit time (s)")
+ax1.set_ylabel("bound - max observed at the certified level")
+ax1.set_yscale("log")
 for ax in (ax0, ax1):
     ax.set_xscale("log")
     ax.set_xlabel("sampler__temperature")
