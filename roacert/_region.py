@@ -443,7 +443,7 @@ class Region:
                 up = vm >= rho
                 hi = torch.where(up, mid, hi)
                 lo = torch.where(up, lo, mid)
-                if torch.max((hi - lo) / hi) < 1e-13:
+                if torch.max((hi - lo) / hi) < max(1e-13, 4 * torch.finfo(self.dtype).eps):
                     break
         return lo
 
@@ -491,7 +491,9 @@ class Region:
             yt, tt, st = ya[todo], ta[todo], s[todo]
             vt, g = self._v_and_grad(yt * st[:, None])
             phi = vt - tt
-            left = torch.abs(phi) / tt >= 1e-13
+            # 1e-13 in float64; a few units of roundoff in float32 (1e-13 is not
+            # reachable there and every step would run all n_newton iterations)
+            left = torch.abs(phi) / tt >= max(1e-13, 4 * torch.finfo(self.dtype).eps)
             if not torch.any(left):
                 break
             yt, tt, st, phi, g = yt[left], tt[left], st[left], phi[left], g[left]

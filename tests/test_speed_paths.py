@@ -196,3 +196,15 @@ def test_sampler_reports_chains_escaping_to_infinity():
     reg = Region(ODESystem(lambda x: -x, dim=2), _Saturating(), 2.0)
     with pytest.raises(UnboundedLevelSetError, match="escaped"):
         LangevinSampler(n_chains=64, random_state=0, **FAST).sample(reg)
+
+
+def test_float32_newton_retraction_converges_to_float32_precision():
+    case = linear_quadratic_case(7, random_state=9)
+    T = preconditioner(case.V, 7)
+    reg = Region(case.system, case.V, 1.4, kind="boundary", transform=T,
+                 dtype=torch.float32, structure="none")
+    g = torch.Generator().manual_seed(0)
+    y = torch.randn(32, 7, generator=g, dtype=torch.float32)
+    yr = reg.retract(y, n_newton=6)
+    v = case.V(reg.to_x(yr).double()).numpy()
+    np.testing.assert_allclose(v, 1.4, rtol=1e-5)
