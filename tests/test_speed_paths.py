@@ -208,3 +208,17 @@ def test_float32_newton_retraction_converges_to_float32_precision():
     yr = reg.retract(y, n_newton=6)
     v = case.V(reg.to_x(yr).double()).numpy()
     np.testing.assert_allclose(v, 1.4, rtol=1e-5)
+    # points already on the level: one check, no further Newton iterations
+    calls = []
+
+    class Counting:
+        dim = 7
+
+        def __call__(self, x):
+            calls.append(1)
+            return case.V(x)
+
+    reg_c = Region(case.system, Counting(), 1.4, kind="boundary", transform=T,
+                   dtype=torch.float32)
+    reg_c.retract(yr)
+    assert len(calls) <= 3
