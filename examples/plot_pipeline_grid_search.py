@@ -97,7 +97,7 @@ for n_chains, marker in ((96, "o"), (192, "s")):
 ax0.axhline(1.0, color="k", lw=0.8, ls="--", label="exact largest level")
 ax0.set_ylabel(r"certified $\rho$ / $\rho^*$")
 ax0.set_ylim(0.8, 1.02)
-ax1.set_ylabel("bound - max observed at the certified level")
+ax1.set_ylabel("bound slack (bound - max observed)")
 ax1.set_yscale("log")
 for ax in (ax0, ax1):
     ax.set_xscale("log")
