@@ -9,7 +9,7 @@ from candidate quality (exact share). The true area is recomputed from the
 integrated limit cycle.
 
 Candidates: the linearization quadratic; SOS V-lambda alternation of degree 6 and
-8 (``roacert.baselines.sos``, certified by the SOS program itself, by Drake where
+8 (``roacert.baselines.sos``, degree 8 started from degree 6; certified by the SOS program itself, by Drake where
 it runs, and by roacert); the paper's Dict-Gram hinge training; roacert's level
 training of Dict-Gram. dReal is tried once (import) and reported.
 
@@ -118,14 +118,18 @@ def main(argv=None):
         print(f"  SOS skipped: {exc}")
     sos_results = {}
     if have_sos:
-        for deg in args.sos_degrees:
+        prev = None  # each degree starts from the previous degree's candidate
+        for deg in sorted(args.sos_degrees):
             t1 = time.perf_counter()
-            est = SOSRegionOfAttraction(degree=deg, random_state=args.seed).fit(system)
-            wall = time.perf_counter() - t1
+            est = SOSRegionOfAttraction(degree=deg, init=None if prev is None else prev[0].V_,
+                                        random_state=args.seed).fit(system)
+            wall = time.perf_counter() - t1 + (0.0 if prev is None else prev[1])
+            solver = est.solve_time_ + (0.0 if prev is None else prev[0].solve_time_)
             sos_results[deg] = (est, wall)
+            start = "" if prev is None else f", from deg {prev[0].degree}"
             cands.append((f"SOS deg {deg}", est.V_, wall,
-                          f"synthesis {wall:.1f}s (solver {est.solve_time_:.1f}s), "
-                          f"{est.n_iter_} rounds"))
+                          f"synthesis {wall:.1f}s (solver {solver:.1f}s){start}"))
+            prev = (est, wall)
     # 3. Dict-Gram, paper's hinge training.
     t1 = time.perf_counter()
     V = DictGramLyapunov(objective="hinge", degree=2, random_state=args.seed).fit(system)

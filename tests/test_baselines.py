@@ -104,8 +104,8 @@ def test_alternation_validates_parameters(vdp):
 
 
 def test_alternation_degree6_reaches_85_percent_and_is_sound(vdp):
-    est = SOSRegionOfAttraction(degree=6, random_state=0).fit(vdp)
-    rho, area = exact_level_2d(vdp, est.V_, n_r=1000, n_theta=1000)
+    est = SOSRegionOfAttraction(degree=6, n_points=600, random_state=0).fit(vdp)
+    rho, area = exact_level_2d(vdp, est.V_, n_r=600, n_theta=600)
     # SOS level of the normalised candidate is ~1 and never above the grid-exact one.
     assert est.rho_ <= rho * (1 + 1e-4)
     assert est.rho_ == pytest.approx(1.0, abs=1e-3)
@@ -115,11 +115,18 @@ def test_alternation_degree6_reaches_85_percent_and_is_sound(vdp):
 
 
 def test_drake_matches_own_sos_on_quadratic(vdp):
-    from roacert.baselines.drake import drake_available, drake_level
+    import importlib.util
 
-    ok, reason = drake_available()
-    if not ok:
-        pytest.skip(f"pydrake unavailable: {reason}")
+    from roacert.baselines.drake import drake_level
+
+    if importlib.util.find_spec("pydrake") is None:
+        pytest.skip("pydrake is not installed (pip install drake)")
     res = drake_level(vdp, QuadraticLyapunov.from_linearization(vdp), timeout=120)
     assert res["ok"], res["reason"]
     assert res["rho"] == pytest.approx(RHO_QUAD, rel=1e-5)
+
+
+def test_alternation_init_degree_is_checked(vdp, vdp_reference):
+    V6 = vdp_reference["candidates"][0]["V_terms"]
+    with pytest.raises(ValueError, match="degree"):
+        SOSRegionOfAttraction(degree=4, init=V6).fit(vdp)

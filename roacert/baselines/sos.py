@@ -576,6 +576,10 @@ class SOSRegionOfAttraction(BaseEstimator):
     n_points : int, default=2000
         States sampled for the V step's objective.
     solver : str, default="CLARABEL"
+    init : candidate or None, default=None
+        Starting candidate (anything :func:`candidate_polynomial` accepts, of
+        degree at most ``degree``), e.g. the result of a lower degree; None
+        starts from the linearization quadratic ``A^T P + P A = -I``.
     random_state : int, RandomState instance or None, default=None
         Seeds the sampled directions.
 
@@ -626,11 +630,13 @@ class SOSRegionOfAttraction(BaseEstimator):
         "expand": [Interval(Real, 1, None, closed="left")],
         "n_points": [Interval(Integral, 1, None, closed="left")],
         "solver": [StrOptions({"CLARABEL", "SCS", "MOSEK", "CVXOPT"})],
+        "init": "no_validation",
         "random_state": ["random_state"],
     }
 
     def __init__(self, *, degree=6, lambda_degree=2, n_iter=12, tol=1e-3, patience=2,
-                 eps=1e-4, expand=1.3, n_points=2000, solver="CLARABEL", random_state=None):
+                 eps=1e-4, expand=1.3, n_points=2000, solver="CLARABEL", init=None,
+                 random_state=None):
         self.degree = degree
         self.lambda_degree = lambda_degree
         self.n_iter = n_iter
@@ -640,6 +646,7 @@ class SOSRegionOfAttraction(BaseEstimator):
         self.expand = expand
         self.n_points = n_points
         self.solver = solver
+        self.init = init
         self.random_state = random_state
 
     def _v_step(self, f, lam, d, X, n):
@@ -705,8 +712,13 @@ class SOSRegionOfAttraction(BaseEstimator):
 
         if np.max(np.linalg.eigvals(A).real) >= 0:
             raise NotLocallyStableError("The linearization at the origin is not Hurwitz.")
-        P = solve_continuous_lyapunov(A.T, -np.eye(n))
-        v = candidate_polynomial(QuadraticLyapunov(0.5 * (P + P.T)))
+        if self.init is None:
+            P = solve_continuous_lyapunov(A.T, -np.eye(n))
+            v = candidate_polynomial(QuadraticLyapunov(0.5 * (P + P.T)))
+        else:
+            v = candidate_polynomial(self.init, dim=n)
+            if _pdeg(v) > self.degree:
+                raise ValueError(f"init has degree {_pdeg(v)} > degree = {self.degree}.")
         rng = check_random_state(self.random_state)
         U = rng.standard_normal((self.n_points, n))
         U /= np.linalg.norm(U, axis=1, keepdims=True)
