@@ -222,3 +222,16 @@ def test_float32_newton_retraction_converges_to_float32_precision():
                    dtype=torch.float32)
     reg_c.retract(yr)
     assert len(calls) <= 3
+
+
+@pytest.mark.parametrize("kind", ["sublevel", "boundary"])
+def test_float32_certificate_is_valid_and_tight(kind):
+    from roacert import ROACertifier
+
+    case = linear_quadratic_case(10, random_state=10)
+    exact = case.exact(kind, 1.2)
+    res = ROACertifier(sampler=LangevinSampler(dtype="float32"), region=kind,
+                       random_state=0).certify_level(case.system, case.V, 1.2)
+    assert res.status == "certified", res.reason
+    assert exact <= res.upper_bound <= exact + 0.05 * abs(exact)
+    assert res.max_observed <= exact + 1e-12 * abs(exact)
