@@ -87,6 +87,10 @@ class LevelResult:
         Where in the search the level was tried.
     time_s : float
         Wall time of this level.
+    maxima : ndarray of shape (n_blocks,) or None
+        The block maxima the tail estimator was fitted to (``None`` after a
+        counterexample); e.g. ``roacert.plotting.plot_tail_diagnostics(res.maxima,
+        ...)``.
     """
 
     rho: float
@@ -102,6 +106,7 @@ class LevelResult:
     seed: int = 0
     stage: str = "single"
     time_s: float = 0.0
+    maxima: np.ndarray | None = None
 
     @property
     def certified(self):
@@ -395,6 +400,7 @@ class ROACertifier(BaseEstimator):
                    if stats["atoms"] else ")"))
         return LevelResult(status=status, reason=reason, upper_bound=bound,
                            counterexample=None, tail=stats,
+                           maxima=np.asarray(maxima, dtype=float).copy(),
                            time_s=time.perf_counter() - t0, **common)
 
     def _prepare(self, system, V):

@@ -110,3 +110,13 @@ def test_fingerprint_tracks_parameters():
         net2.bias += 1.0
     assert fingerprint(net1) != fingerprint(net2)
     assert isinstance(fingerprint(f2), str) and len(fingerprint(f2)) == 64
+
+
+def test_level_result_keeps_its_block_maxima(fitted):
+    _, _, cert = fitted
+    res = cert.certificate_
+    assert res.maxima is not None and res.maxima.shape == (res.tail["n_blocks"],)
+    assert res.maxima.max() == res.max_observed or res.maxima.max() <= res.max_observed
+    assert res.upper_bound >= res.maxima.max()
+    rejected = next(r for r in cert.results_ if r.status == "rejected")
+    assert rejected.maxima is None
