@@ -31,7 +31,7 @@ exists alone (:func:`~roacert.plotting.plot_qq`, :func:`~roacert.plotting.plot_p
 import matplotlib.pyplot as plt
 import numpy as np
 
-from roacert import BlockMaxima, GEVTailEstimator, LangevinSampler
+from roacert import GEVTailEstimator, LangevinSampler, ROACertifier
 from roacert.lyapunov import QuadraticLyapunov
 from roacert.plotting import plot_endpoint_profile, plot_tail_diagnostics
 from roacert.systems import VanDerPol
@@ -66,21 +66,22 @@ axes[0, 0].figure.tight_layout()
 # %%
 # A real level: Van der Pol at ``rho = 2``
 # ----------------------------------------
-# The chains of one level, run directly. (The certifier does exactly this for
-# each level it tries; ``roacert._region.Region`` is the searched set,
-# an internal class used here to reach the raw chain values.)
-from roacert._region import Region, preconditioner  # noqa: E402
-
+# :meth:`~roacert.ROACertifier.certify_level` tests one level; its
+# :class:`~roacert.LevelResult` keeps the block maxima the tail estimator was
+# fitted to. Refitting a :class:`~roacert.GEVTailEstimator` on them with the
+# level's seed and the dimension of the searched set (2 here) gives back the
+# certificate's bound exactly, and a fitted estimator to draw.
 system = VanDerPol()
 V = QuadraticLyapunov.from_linearization(system)
-region = Region(system, V, rho=2.0, transform=preconditioner(V, system.dim))
-sample = LangevinSampler(n_chains=512, random_state=1).sample(region)
-maxima = BlockMaxima(block_size=8).transform(sample.values)
-est = GEVTailEstimator(confidence=0.99, random_state=0).fit(
-    maxima, dimension=region.manifold_dim)
-print(f"rho = 2: max observed {sample.max_observed:.6g}, bound {est.upper_bound_:.6g} "
-      f"({est.bound_method_}), GOF p-value {est.gof_pvalue_:.3f}, "
-      f"certified: {est.upper_bound_ < 0}")
+cert = ROACertifier(sampler=LangevinSampler(n_chains=512), random_state=1)
+res = cert.certify_level(system, V, 2.0)
+maxima = res.maxima
+est = GEVTailEstimator(confidence=res.confidence, random_state=res.seed).fit(
+    maxima, dimension=system.dim)
+print(f"rho = 2: {res.status}, max observed {res.max_observed:.6g}, bound "
+      f"{res.upper_bound:.6g} ({res.tail['bound_method']}), GOF p-value "
+      f"{est.gof_pvalue_:.3f}; refit gives the same bound: "
+      f"{est.upper_bound_ == res.upper_bound}")
 
 axes = plot_tail_diagnostics(maxima, est)
 axes[0, 0].figure.suptitle("Van der Pol, quadratic candidate, rho = 2")
