@@ -73,6 +73,23 @@ def dreal_status():
     return lines[-1] if lines else f"exit code {out.returncode}"
 
 
+def to_markdown(rows):
+    """Markdown table of the benchmark rows (list of dicts or DataFrame records)."""
+    def fmt(x, spec, pct=False):
+        if x is None or not np.isfinite(x):
+            return "—"
+        return format(100 * x, spec) + "%" if pct else format(x, spec)
+
+    md = ["| candidate | certifier | level | share κ | time (s) | exact level | exact share "
+          "| level / exact | note |", "|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        md.append(f"| {r['candidate']} | {r['certifier']} | {fmt(r['level'], '.6g')} | "
+                  f"{fmt(r['share'], '.2f', True)} | {fmt(r['time_s'], '.1f')} | "
+                  f"{fmt(r['exact_level'], '.6g')} | {fmt(r['exact_share'], '.2f', True)} | "
+                  f"{fmt(r['level_vs_exact'], '.2f', True)} | {r['note']} |")
+    return "\n".join(md)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default=os.path.join(os.path.dirname(__file__), "results"))
@@ -82,7 +99,18 @@ def main(argv=None):
     ap.add_argument("--no-drake", action="store_true")
     ap.add_argument("--drake-timeout", type=float, default=120.0)
     ap.add_argument("--sos-degrees", type=int, nargs="+", default=[6, 8])
+    ap.add_argument("--only", nargs="+", default=None, metavar="NAME",
+                    help="certify only the candidates whose name starts with one of these "
+                         "(e.g. 'SOS deg 8'); the others are still synthesised if needed")
+    ap.add_argument("--tag", default="", help="suffix of the output file names")
+    ap.add_argument("--render", nargs="+", metavar="CSV", default=None,
+                    help="only print the Markdown table of these CSV files (concatenated)")
     args = ap.parse_args(argv)
+    if args.render:
+        df = pd.concat([pd.read_csv(f, keep_default_na=False, na_values=[""])
+                        for f in args.render])
+        print(to_markdown(df.to_dict("records")))
+        return
     os.makedirs(args.out, exist_ok=True)
     system = VanDerPol()
     t0 = time.perf_counter()
@@ -130,20 +158,26 @@ def main(argv=None):
             cands.append((f"SOS deg {deg}", est.V_, wall,
                           f"synthesis {wall:.1f}s (solver {solver:.1f}s){start}"))
             prev = (est, wall)
+    wanted = (lambda name: args.only is None or any(name.startswith(o) for o in args.only))
     # 3. Dict-Gram, paper's hinge training.
-    t1 = time.perf_counter()
-    V = DictGramLyapunov(objective="hinge", degree=2, random_state=args.seed).fit(system)
-    cands.append(("Dict-Gram hinge (paper)", V, time.perf_counter() - t1, "degree 2 (V deg 4)"))
+    if wanted("Dict-Gram hinge (paper)"):
+        t1 = time.perf_counter()
+        V = DictGramLyapunov(objective="hinge", degree=2, random_state=args.seed).fit(system)
+        cands.append(("Dict-Gram hinge (paper)", V, time.perf_counter() - t1,
+                      "degree 2 (V deg 4)"))
     # 4. Dict-Gram, level training (roacert's own).
-    t1 = time.perf_counter()
-    V = DictGramLyapunov(objective="level", degree=3, n_iter=3000, n_samples=10000,
-                         random_state=args.seed).fit(system)
-    cands.append(("Dict-Gram level (ours)", V, time.perf_counter() - t1,
-                  "degree 3 (V deg 6)"))
+    if wanted("Dict-Gram level (ours)"):
+        t1 = time.perf_counter()
+        V = DictGramLyapunov(objective="level", degree=3, n_iter=3000, n_samples=10000,
+                             random_state=args.seed).fit(system)
+        cands.append(("Dict-Gram level (ours)", V, time.perf_counter() - t1,
+                      "degree 3 (V deg 6)"))
 
     if not args.no_drake:
         from roacert.baselines.drake import drake_available, drake_level
         drake_ok, drake_reason = drake_available()
+    if args.only:
+        cands = [c for c in cands if any(c[0].startswith(o) for o in args.only)]
     for name, V, synth_s, note in cands:
         exact = exact_level_2d(system, V)
         curves[name] = (V, exact[0])
@@ -163,24 +197,18 @@ def main(argv=None):
             add(name, "SOS (own)", V, r.rho, r.total_time, exact, "fixed-V rho-trick SDP")
         rho, wall = roacert_fit(system, V, args.seed, args.rtol)
         add(name, "roacert", V, rho, wall, exact,
-            (note + f"; +{synth_s:.1f}s synthesis") if synth_s else note)
-    rows.append(dict(candidate="any", certifier="dReal", level=np.nan, share=np.nan,
-                     time_s=np.nan, exact_level=np.nan, exact_share=np.nan,
-                     level_vs_exact=np.nan, note=f"does not import: {dreal_status()}"))
+            note if name.startswith("SOS") or not synth_s
+            else f"{note}; +{synth_s:.1f}s synthesis")
+    if args.only is None:
+        rows.append(dict(candidate="any", certifier="dReal", level=np.nan, share=np.nan,
+                         time_s=np.nan, exact_level=np.nan, exact_share=np.nan,
+                         level_vs_exact=np.nan, note=f"does not import: {dreal_status()}"))
 
     df = pd.DataFrame(rows)
-    df.to_csv(os.path.join(args.out, "vdp_tightness.csv"), index=False)
-    md = ["| candidate | certifier | level | share κ | time (s) | exact level | exact share "
-          "| level / exact | note |", "|---|---|---|---|---|---|---|---|---|"]
-    for r in rows:
-        def fmt(x, spec):
-            return "—" if not np.isfinite(x) else format(x, spec)
-        md.append(f"| {r['candidate']} | {r['certifier']} | {fmt(r['level'], '.6g')} | "
-                  f"{fmt(100 * r['share'], '.2f')}% | {fmt(r['time_s'], '.1f')} | "
-                  f"{fmt(r['exact_level'], '.6g')} | {fmt(100 * r['exact_share'], '.2f')}% | "
-                  f"{fmt(100 * r['level_vs_exact'], '.2f')}% | {r['note']} |")
-    text = "\n".join(md)
-    with open(os.path.join(args.out, "vdp_tightness.md"), "w") as fh:
+    df.to_csv(os.path.join(args.out, f"vdp_tightness{args.tag}.csv"), index=False)
+    text = to_markdown(rows)
+
+    with open(os.path.join(args.out, f"vdp_tightness{args.tag}.md"), "w") as fh:
         fh.write(text + "\n")
     print()
     print(text)
@@ -215,7 +243,7 @@ def main(argv=None):
     ax.set_title("Reversed Van der Pol: roacert-certified level sets")
     ax.legend(loc="lower left", fontsize=8)
     fig.tight_layout()
-    path = os.path.join(args.out, "vdp_tightness.png")
+    path = os.path.join(args.out, f"vdp_tightness{args.tag}.png")
     fig.savefig(path, dpi=130)
     print(f"figure: {path}")
 
