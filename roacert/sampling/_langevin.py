@@ -167,6 +167,7 @@ class LangevinSampler(BaseEstimator):
         Chunks run in parallel through :class:`joblib.Parallel`; ``None`` means 1
         unless inside a :func:`joblib.parallel_config` context, whose backend
         (``"loky"``, ``"threading"``, ``"dask"``, ``"ray"``, ...) is respected.
+        A run with a single chunk stays in the calling process.
     random_state : int, RandomState instance or None, default=None
         Draws one child seed per chunk, up front; each seeds a local
         :class:`torch.Generator` (the global torch seed is never touched).
