@@ -27,6 +27,9 @@ _RADIUS_FACTOR = 1.25
 # Level objective: training radius factor, share of states near the origin.
 _LEVEL_RADIUS_FACTOR = 1.5
 _NEAR_SHARE = 0.2
+# Validation states (a multiple of n_samples) and number of iterates compared on them.
+_VALIDATION_FACTOR = 4
+_N_SNAPSHOTS = 20
 
 
 def monomial_exponents(dim, degree):
@@ -107,6 +110,31 @@ def _level_gram(P, K, L):
     Lt = torch.tril(L)
     D = torch.block_diag(P, Lt @ Lt.T + 1e-9 * eye_hi)
     return T.T @ D @ T
+
+
+def _validation_states(system, parent, last, radius, dim, n, gen, dtype):
+    """``z`` and ``dz/dt`` at ``n`` states: 80 % uniform in the ball, 20 % near 0."""
+    n_uniform = max(1, int(round((1.0 - _NEAR_SHARE) * n)))
+    d = torch.randn(n, dim, generator=gen, dtype=dtype)
+    d = d / d.norm(dim=1, keepdim=True)
+    r = radius * torch.rand(n, 1, generator=gen, dtype=dtype) ** (1.0 / dim)
+    u = torch.rand(n - n_uniform, 1, generator=gen, dtype=dtype)
+    r[n_uniform:] = radius * 10.0 ** (-3.0 + 2.0 * u)
+    X = d * r
+    with torch.no_grad():
+        fx = system(X)
+    z, w = torch.func.jvp(lambda y: _monomials(y, parent, last), (X,), (fx.detach(),))
+    return z.detach(), w.detach(), n_uniform
+
+
+def _validated_level(Q, z, w, n_uniform):
+    """(min V over states with Vdot >= 0, share of uniform states below it)."""
+    zQ = z @ Q
+    v = (zQ * z).sum(dim=1)
+    vdot = 2.0 * (zQ * w).sum(dim=1)
+    bad = vdot >= 0
+    level = float(v[bad].min()) if bool(bad.any()) else float(v.max())
+    return level, float((v[:n_uniform] <= level).to(v.dtype).mean())
 
 
 def _linearization_level(system, P, n_dirs, generator, dtype):
@@ -202,11 +230,14 @@ class DictGramLyapunov(BaseEstimator):
     loss_curve_ : list of float
         Loss at each step, before the update.
     level_ : float
-        ``"level"``: the trained level ``c`` (a starting point for a level
-        search; the certified level is found by a certifier). ``"hinge"``: nan.
+        ``"level"``: the validated level of the kept iterate, the smallest
+        ``V`` over fresh validation states (``4 n_samples``, drawn like the
+        training states) where ``Vdot >= 0`` (a sampled estimate, not a
+        certificate). ``"hinge"``: nan.
     level_area_share_ : float
-        ``"level"``: share of the uniform training states with ``V <= c`` at
-        the end. ``"hinge"``: nan.
+        ``"level"``: share of the uniform validation states with
+        ``V <= level_``. Of 21 iterates (every ``n_iter / 20`` steps) the one
+        with the largest share is kept. ``"hinge"``: nan.
     n_iter_ : int
         Steps run.
 
@@ -369,8 +400,24 @@ class DictGramLyapunov(BaseEstimator):
             def gram():
                 return _level_gram(Pt, K, L)
 
-            for _ in range(self.n_iter):
+            # Fresh, denser validation states: the iterate kept is the one whose
+            # validated level (min V over validation states with Vdot >= 0) encloses
+            # the most uniform validation states, so a thin violation region that
+            # the training states missed does not go unnoticed.
+            zv, wv, n_val = _validation_states(system, parent_t, last_t, radius, dim,
+                                               _VALIDATION_FACTOR * self.n_samples, gen,
+                                               dtype)
+            every = max(1, self.n_iter // _N_SNAPSHOTS)
+            best = None
+            for it in range(self.n_iter + 1):
                 Q = gram()
+                if it % every == 0 or it == self.n_iter:
+                    with torch.no_grad():
+                        cand = _validated_level(Q, zv, wv, n_val)
+                    if best is None or cand[1] > best[1]:
+                        best = (cand[0], cand[1], Q.detach().clone())
+                if it == self.n_iter:
+                    break
                 zQ = z @ Q
                 v = (zQ * z).sum(dim=1)
                 vdot = 2.0 * (zQ * w).sum(dim=1)
@@ -383,13 +430,8 @@ class DictGramLyapunov(BaseEstimator):
                 loss.backward()
                 opt.step()
                 n_done += 1
-            with torch.no_grad():
-                Q = gram()
-                v = ((z[:n_uniform] @ Q) * z[:n_uniform]).sum(dim=1)
-                c = float(torch.exp(logc))
-                self.level_ = c
-                self.level_area_share_ = float((v <= c).to(dtype).mean())
-                Q = Q.to(torch.float64).cpu().numpy()
+            self.level_, self.level_area_share_, Q = best
+            Q = Q.to(torch.float64).cpu().numpy()
         else:
             S0 = np.eye(m) * (_INIT_HIGHER * np.trace(P) / dim)
             S0[:dim, :dim] = P
