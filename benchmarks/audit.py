@@ -10,9 +10,12 @@ Cases
 -----
 vdp-quad
     Reversed Van der Pol with the linearization quadratic; exact level 2.304478.
-cubic-N
-    Rotated separable cubic (``roacert.ground_truth.separable_cubic_case``), ``V = |x|^2``;
-    exact level ``min_i a_i / b_i``.
+cubic-N, cubic-N-sS
+    Rotated separable cubic (``roacert.ground_truth.separable_cubic_case``, seeded ``N``
+    or ``S``), ``V = |x|^2``; exact level ``min_i a_i / b_i``. Its ``2N`` vertices are
+    local maxima of different heights, and in some instances the highest one has a
+    basin too small for the chains (``cubic-100-s0``, ``cubic-200-s0``: the instances of
+    ``benchmarks/scalability.py``).
 bump-N (the hard case)
     ``f(x) = -x + 0.1 |x|^2 x + A exp(-|x - c|^2 / (2 w^2)) x`` with ``V = |x|^2``:
     ``Vdot = 2 |x|^2 (-1 + 0.1 |x|^2 + A exp(-|x - c|^2 / (2 w^2)))``. Outside the bump
@@ -91,10 +94,12 @@ def make_case(name):
     if name == "vdp-quad":
         system = VanDerPol()
         return system, QuadraticLyapunov.from_linearization(system), RHO_VDP
-    kind, n = name.split("-")
+    kind, n, *rest = name.split("-")
     n = int(n)
     if kind == "cubic":
-        case = separable_cubic_case(n, random_state=n)
+        # "cubic-N" is the instance seeded N; "cubic-N-sS" the instance seeded S
+        seed = int(rest[0][1:]) if rest else n
+        case = separable_cubic_case(n, random_state=seed)
         return case.system, case.V, case.rho_star
     if kind == "bump":
         system = Bump(n)
