@@ -348,23 +348,23 @@ class ROACertifier(BaseEstimator):
         region = Region(system, V, rho, kind=self.region, transform=transform,
                         dtype=_dtype_of(sampler), device=_device_of(sampler))
         sample = sampler.sample(region)
-        evidence = coverage_evidence(sample, region.manifold_dim)
         confidence = tail_proto.get_params()["confidence"]
         common = dict(rho=float(rho), max_observed=sample.max_observed,
-                      confidence=confidence, region=self.region, evidence=evidence,
+                      confidence=confidence, region=self.region,
                       seed=int(seed), stage=stage)
         if sample.counterexample is not None:
             return LevelResult(
                 status="rejected", upper_bound=np.nan, counterexample=sample.counterexample,
                 reason="counterexample: a state with V <= rho and Vdot >= 0",
+                evidence=coverage_evidence(sample, region.manifold_dim),
                 time_s=time.perf_counter() - t0, **common)
         maxima = blocks.transform(sample.values)
         tail = clone(tail_proto).set_params(random_state=seed)
         tail.fit(maxima, dimension=region.manifold_dim)
         shape = float(getattr(tail, "shape_", np.nan))
-        if np.isfinite(shape):
-            common["evidence"] = evidence = coverage_evidence(
-                sample, region.manifold_dim, fitted_shape=shape, n_blocks=len(maxima))
+        common["evidence"] = coverage_evidence(
+            sample, region.manifold_dim, fitted_shape=shape if np.isfinite(shape) else None,
+            n_blocks=len(maxima))
         stats = {
             "shape": float(tail.shape_), "loc": float(tail.loc_), "scale": float(tail.scale_),
             "endpoint": float(tail.endpoint_), "upper_bound": float(tail.upper_bound_),

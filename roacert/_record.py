@@ -23,6 +23,8 @@ from numbers import Integral, Real
 import numpy as np
 import torch
 
+from roacert.systems._base import _TensorCache
+
 __all__ = ["RECORD_FORMAT", "fingerprint", "load_certificate", "params_from_record",
            "params_to_record", "environment"]
 
@@ -100,16 +102,13 @@ def _update_hash(h, obj, depth=0):
             except ValueError:  # empty cell
                 pass
         return
-    array = getattr(obj, "array", None)
-    if isinstance(array, np.ndarray) and type(obj).__name__ == "_TensorCache":
-        _update_hash(h, array, depth + 1)
+    if isinstance(obj, _TensorCache):  # its tensors are copies of the array
+        _update_hash(h, obj.array, depth + 1)
         return
     h.update(f"{type(obj).__module__}.{type(obj).__qualname__}".encode())
     state = getattr(obj, "__dict__", None)
     if state is not None:
-        _update_hash(h, {k: v for k, v in state.items()
-                         if not (k.startswith("__") or callable(v) and k.startswith("_cache"))},
-                     depth + 1)
+        _update_hash(h, {k: v for k, v in state.items() if not k.startswith("__")}, depth + 1)
     elif callable(obj):
         h.update(repr(obj).encode())
 

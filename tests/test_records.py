@@ -95,11 +95,11 @@ def test_fingerprint_tracks_parameters():
     b = LinearSystem([[-1.0, 0.0], [0.0, -2.0]])
     c = LinearSystem([[-1.0, 0.0], [0.0, -2.5]])
     assert fingerprint(a) == fingerprint(b) != fingerprint(c)
-    k = 2.0
-    f1 = ODESystem(lambda x: -k * x, dim=2)
-    k = 3.0
-    f2 = ODESystem(lambda x: -k * x, dim=2)  # closure value differs at hash time
-    assert fingerprint(f1) == fingerprint(f1)
+    def damped(k):
+        return ODESystem(lambda x: -k * x, dim=2)
+
+    # the same code with another closure value is another system
+    assert fingerprint(damped(2.0)) == fingerprint(damped(2.0)) != fingerprint(damped(3.0))
     net1 = torch.nn.Linear(2, 2)
     net2 = torch.nn.Linear(2, 2)
     with torch.no_grad():
@@ -109,14 +109,14 @@ def test_fingerprint_tracks_parameters():
     with torch.no_grad():
         net2.bias += 1.0
     assert fingerprint(net1) != fingerprint(net2)
-    assert isinstance(fingerprint(f2), str) and len(fingerprint(f2)) == 64
+    assert len(fingerprint(net1)) == 64
 
 
 def test_level_result_keeps_its_block_maxima(fitted):
     _, _, cert = fitted
     res = cert.certificate_
     assert res.maxima is not None and res.maxima.shape == (res.tail["n_blocks"],)
-    assert res.maxima.max() == res.max_observed or res.maxima.max() <= res.max_observed
+    assert res.maxima.max() <= res.max_observed
     assert res.upper_bound >= res.maxima.max()
     rejected = next(r for r in cert.results_ if r.status == "rejected")
     assert rejected.maxima is None

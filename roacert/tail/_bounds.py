@@ -104,11 +104,9 @@ def _degenerate_reason(x):
     end on the same local maximum); such data get no finite bound from this module.
     """
     x = np.asarray(x, dtype=float)
-    if not np.isfinite(x).all():
-        return "the block maxima contain NaN or infinite values"
-    n = x.size
-    if n < MIN_BLOCK_MAXIMA:
-        return f"too few block maxima (n < {MIN_BLOCK_MAXIMA})"
+    reason = _hard_degenerate_reason(x)
+    if reason is not None:
+        return reason
     if np.ptp(x) == 0:
         return ("all block maxima are equal (zero spread): the sample is an atom, "
                 "not a GEV sample")
