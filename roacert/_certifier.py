@@ -19,7 +19,14 @@ from sklearn.utils import check_random_state
 from sklearn.utils._param_validation import HasMethods, Interval, StrOptions
 from sklearn.utils.validation import check_is_fitted
 
-from roacert._region import REGION_KINDS, Region, preconditioner, resolve_dtype
+from roacert._region import (
+    REGION_KINDS,
+    Region,
+    _hessian_at_origin,
+    linearization_directions,
+    preconditioner,
+    resolve_dtype,
+)
 from roacert.exceptions import (
     NonFiniteValueError,
     NotAnEquilibriumError,
@@ -28,6 +35,7 @@ from roacert.exceptions import (
 )
 from roacert.sampling import LangevinSampler
 from roacert.sampling._evidence import coverage_evidence
+from roacert.sampling._langevin import merge_samples
 from roacert.search import BisectionSearch
 from roacert.systems._checks import check_hurwitz, jacobian_at_origin
 from roacert.tail import BlockMaxima, GEVTailEstimator
@@ -35,6 +43,12 @@ from roacert.tail import BlockMaxima, GEVTailEstimator
 __all__ = ["ROACertifier", "LevelResult", "STATUSES"]
 
 STATUSES = ("certified", "rejected", "inconclusive")
+
+# "auto" looks: two looks from this dimension up (below it a step costs about the
+# same for a quarter of the chains as for all of them, so a first look saves nothing)
+_AUTO_LOOKS_MIN_DIM = 50
+# the fewest block maxima a look (other than the last) must give the tail fit
+_MIN_LOOK_BLOCKS = 10
 
 _TAIL_COLUMNS = ("shape", "loc", "scale", "endpoint", "bound_profile",
                  "bound_order_statistic", "gof_pvalue", "n_blocks")
@@ -183,6 +197,20 @@ class ROACertifier(BaseEstimator):
         Re-certify the level found by the search with fresh, independent chains
         and report that test. The level was chosen by looking at the data of the
         search; the confirmation's error probability is that of one test.
+    looks : int or "auto", default="auto"
+        Sequential early stopping within a level. With ``looks = k > 1`` the
+        sampler's chains run in ``k`` groups, each look holding four times the
+        chains of the one before and the last all ``n_chains``; after each group
+        the bound of all chains so far is computed at confidence
+        ``1 - (1 - confidence) / k``, and the level stops at the first look that
+        certifies it (or at a counterexample). By the union bound over the looks
+        the level's probability of a false certificate stays at most
+        ``1 - confidence``; the price is a slightly wider bound at each look. A
+        level far from the boundary is then certified by a quarter of the chains.
+        ``"auto"`` is 2 for ``dim >= 50`` and 1 (no split) below, where a step's
+        cost hardly depends on the number of chains. Looks too small for 10 block
+        maxima are dropped (and not counted in ``k``). Needs a sampler with an
+        ``n_chains`` parameter (otherwise one look).
     max_time : float or None, default=None
         Wall-time budget of :meth:`fit` in seconds. It is checked before each
         level after the first starts (a level in progress is finished); when it is spent the
@@ -260,14 +288,15 @@ class ROACertifier(BaseEstimator):
         "confidence": [Interval(Real, 0, 1, closed="neither"), None],
         "region": [StrOptions(set(REGION_KINDS))],
         "confirm": ["boolean"],
+        "looks": [Interval(Integral, 1, None, closed="left"), StrOptions({"auto"})],
         "max_time": [Interval(Real, 0, None, closed="neither"), None],
         "random_state": ["random_state"],
         "verbose": [Interval(Integral, 0, None, closed="left"), "boolean"],
     }
 
     def __init__(self, *, sampler=None, block_maxima=None, tail_estimator=None, search=None,
-                 confidence=None, region="sublevel", confirm=True, max_time=None,
-                 random_state=None, verbose=0):
+                 confidence=None, region="sublevel", confirm=True, looks="auto",
+                 max_time=None, random_state=None, verbose=0):
         self.sampler = sampler
         self.block_maxima = block_maxima
         self.tail_estimator = tail_estimator
@@ -275,6 +304,7 @@ class ROACertifier(BaseEstimator):
         self.confidence = confidence
         self.region = region
         self.confirm = confirm
+        self.looks = looks
         self.max_time = max_time
         self.random_state = random_state
         self.verbose = verbose
@@ -337,29 +367,79 @@ class ROACertifier(BaseEstimator):
                 f"V(x) = {vp.min():.3g} <= 0 at x = {bad} != 0: a Lyapunov candidate must be "
                 "positive away from the origin.")
         # an unstable or marginal linearization leaves nothing to certify
-        check_hurwitz(jacobian_at_origin(system))
-        return dim
+        A = jacobian_at_origin(system)
+        check_hurwitz(A)
+        return dim, A
 
     # ------------------------------------------------------------------ one level
-    def _certify(self, system, V, rho, steps, transform, seed, stage):
+    def _look_sizes(self, sampler, dim, blocks=None):
+        """Cumulative chain counts of the looks at one level (``None``: one look)."""
+        n = (sampler.get_params().get("n_chains") if hasattr(sampler, "get_params")
+             else None)
+        block = (blocks.get_params().get("block_size", 1) if hasattr(blocks, "get_params")
+                 else 1)
+        looks = self.looks
+        if looks == "auto":
+            looks = 2 if dim >= _AUTO_LOOKS_MIN_DIM else 1
+        if not isinstance(n, Integral) or looks == 1:
+            return None
+        # each look has 4 times the chains of the one before it, the last has all
+        # a look needs the tail fit's _MIN_LOOK_BLOCKS block maxima; smaller ones are dropped
+        fractions = [4.0 ** -(looks - 1 - k) for k in range(looks)]
+        sizes = sorted({int(round(n * fr)) for fr in fractions[:-1]
+                        if round(n * fr) >= _MIN_LOOK_BLOCKS * int(block)} | {int(n)})
+        return sizes if len(sizes) > 1 else None
+
+    def _certify(self, system, V, rho, steps, geometry, seed, stage):
         sampler, blocks, tail_proto, _ = steps
         t0 = time.perf_counter()
-        sampler = clone(sampler).set_params(random_state=seed)
+        transform, directions = geometry
         region = Region(system, V, rho, kind=self.region, transform=transform,
-                        dtype=_dtype_of(sampler), device=_device_of(sampler))
-        sample = sampler.sample(region)
+                        dtype=_dtype_of(sampler), device=_device_of(sampler),
+                        directions=directions)
         confidence = tail_proto.get_params()["confidence"]
-        common = dict(rho=float(rho), max_observed=sample.max_observed,
-                      confidence=confidence, region=self.region,
+        common = dict(rho=float(rho), confidence=confidence, region=self.region,
                       seed=int(seed), stage=stage)
+        sizes = self._look_sizes(sampler, region.dim, blocks)
+        if sizes is None:
+            sample = clone(sampler).set_params(random_state=seed).sample(region)
+            res = self._decide(sample, region, blocks, tail_proto, seed, confidence, common)
+            res.time_s = time.perf_counter() - t0
+            return res
+        # Sequential looks: the chains run in groups; after each group the bound of
+        # all chains so far is computed at confidence 1 - (1 - c) / looks, and the
+        # level stops at the first look that certifies (or at a counterexample). By
+        # the union bound over the looks the level's error probability stays 1 - c.
+        look_conf = 1.0 - (1.0 - confidence) / len(sizes)
+        look_seeds = np.random.RandomState(seed).randint(np.iinfo(np.int32).max,
+                                                         size=len(sizes))
+        parts, done = [], 0
+        for k, (size, look_seed) in enumerate(zip(sizes, look_seeds)):
+            part = clone(sampler).set_params(n_chains=size - done, random_state=int(look_seed))
+            parts.append(part.sample(region))
+            done = size
+            sample = merge_samples(parts)
+            res = self._decide(sample, region, blocks, tail_proto, int(look_seed), look_conf,
+                               common)
+            res.tail["look"] = k + 1
+            res.tail["n_looks"] = len(sizes)
+            res.tail["look_confidence"] = look_conf
+            res.evidence["look"] = k + 1
+            if res.status != "inconclusive" or k + 1 == len(sizes):
+                break
+        res.time_s = time.perf_counter() - t0
+        return res
+
+    def _decide(self, sample, region, blocks, tail_proto, seed, confidence, common):
+        """The level's status from one sample: counterexample, bound and tail checks."""
+        common = dict(common, max_observed=sample.max_observed)
         if sample.counterexample is not None:
             return LevelResult(
                 status="rejected", upper_bound=np.nan, counterexample=sample.counterexample,
                 reason="counterexample: a state with V <= rho and Vdot >= 0",
-                evidence=coverage_evidence(sample, region.manifold_dim),
-                time_s=time.perf_counter() - t0, **common)
+                evidence=coverage_evidence(sample, region.manifold_dim), **common)
         maxima = blocks.transform(sample.values)
-        tail = clone(tail_proto).set_params(random_state=seed)
+        tail = clone(tail_proto).set_params(random_state=seed, confidence=confidence)
         tail.fit(maxima, dimension=region.manifold_dim)
         shape = float(getattr(tail, "shape_", np.nan))
         common["evidence"] = coverage_evidence(
@@ -400,14 +480,18 @@ class ROACertifier(BaseEstimator):
                    if stats["atoms"] else ")"))
         return LevelResult(status=status, reason=reason, upper_bound=bound,
                            counterexample=None, tail=stats,
-                           maxima=np.asarray(maxima, dtype=float).copy(),
-                           time_s=time.perf_counter() - t0, **common)
+                           maxima=np.asarray(maxima, dtype=float).copy(), **common)
 
     def _prepare(self, system, V):
+        """Steps, dimension and the level-independent geometry (whitening, seed rays)."""
         steps = self._build_steps()
-        dim = self._check_problem(system, V, _dtype_of(steps[0]), _device_of(steps[0]))
-        transform = preconditioner(V, dim) if getattr(steps[0], "precondition", True) else None
-        return steps, dim, transform
+        dim, A = self._check_problem(system, V, _dtype_of(steps[0]), _device_of(steps[0]))
+        H = _hessian_at_origin(V, dim)
+        transform = (preconditioner(V, dim, hessian=H)
+                     if getattr(steps[0], "precondition", True) else None)
+        directions = (linearization_directions(A, H, transform)
+                      if getattr(steps[0], "linearization_starts", 0) else None)
+        return steps, dim, (transform, directions)
 
     def certify_level(self, system, V, rho, random_state=None):
         """Certify one fixed level, without search.
@@ -428,10 +512,10 @@ class ROACertifier(BaseEstimator):
         rho = float(rho)
         if not np.isfinite(rho) or rho <= 0:
             raise ValueError(f"rho must be a positive finite level, got {rho!r}")
-        steps, _, transform = self._prepare(system, V)
+        steps, _, geometry = self._prepare(system, V)
         rs = self.random_state if random_state is None else random_state
         seed = check_random_state(rs).randint(np.iinfo(np.int32).max)
-        return self._certify(system, V, rho, steps, transform, seed, "single")
+        return self._certify(system, V, rho, steps, geometry, seed, "single")
 
     # ------------------------------------------------------------------ search
     def fit(self, system, V):
@@ -449,7 +533,7 @@ class ROACertifier(BaseEstimator):
         self : ROACertifier
         """
         t_start = time.perf_counter()
-        steps, dim, transform = self._prepare(system, V)
+        steps, dim, geometry = self._prepare(system, V)
         rng = check_random_state(self.random_state)
         self.results_ = []
         self.sampler_, self.block_maxima_, self.tail_estimator_, self.search_ = steps
@@ -462,7 +546,7 @@ class ROACertifier(BaseEstimator):
             if deadline is not None and self.results_ and time.perf_counter() >= deadline:
                 raise _TimeBudgetExceeded
             seed = rng.randint(np.iinfo(np.int32).max)
-            res = self._certify(system, V, rho, steps, transform, seed, stage)
+            res = self._certify(system, V, rho, steps, geometry, seed, stage)
             self.results_.append(res)
             if self.verbose:
                 print(f"[roacert] {len(self.results_):>3} rho={rho:<11.6g} {stage:<10} "

@@ -41,6 +41,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import scipy.linalg
 import torch
 
 from roacert.exceptions import (
@@ -50,7 +51,8 @@ from roacert.exceptions import (
 )
 from roacert.lyapunov import lie_derivative
 
-__all__ = ["Region", "REGION_KINDS", "STRUCTURES", "preconditioner", "resolve_dtype"]
+__all__ = ["Region", "REGION_KINDS", "STRUCTURES", "linearization_directions",
+           "preconditioner", "resolve_dtype"]
 
 REGION_KINDS = ("sublevel", "boundary")
 STRUCTURES = ("auto", "none")
@@ -106,15 +108,16 @@ def _hook(obj, name):
     return None if out is None else np.asarray(out, dtype=float)
 
 
-def preconditioner(V, dim):
+def preconditioner(V, dim, hessian="compute"):
     """Whitening matrix ``T`` (numpy, float64) with ``x = T @ y``.
 
     ``T = L^{-T}`` where ``L L^T = H / 2`` and ``H`` is the Hessian of ``V`` at the
     origin. The identity is returned when the Hessian is not available or not
     positive definite (then ``V`` is not locally quadratic and whitening does not
-    apply).
+    apply). ``hessian`` passes an already computed Hessian (or ``None``: not
+    available).
     """
-    H = _hessian_at_origin(V, dim)
+    H = _hessian_at_origin(V, dim) if isinstance(hessian, str) else hessian
     if H is None or not np.all(np.isfinite(H)):
         return np.eye(dim)
     P = 0.5 * (H + H.T) / 2.0
@@ -123,6 +126,47 @@ def preconditioner(V, dim):
     except np.linalg.LinAlgError:
         return np.eye(dim)
     return np.linalg.inv(L).T
+
+
+def linearization_directions(A, H=None, transform=None):
+    """Stationary directions of the linearised decay ratio, in whitened coordinates.
+
+    Near the origin ``Vdot / V`` is the ratio of quadratic forms
+    ``x^T (A^T P + P A) x / x^T P x`` with ``A`` the Jacobian of ``f`` and
+    ``P = H / 2`` half the Hessian of ``V`` at the origin; its stationary directions
+    are the generalized eigenvectors of that pencil. For a linear system with a
+    quadratic candidate they are the exact maximisers at every level; for a
+    nonlinear system they are the directions along which the linearisation decays
+    slowest or fastest, and a natural set of places to start looking.
+
+    Parameters
+    ----------
+    A : ndarray of shape (dim, dim)
+        Jacobian of the vector field at the origin.
+    H : ndarray of shape (dim, dim) or None, default=None
+        Hessian of ``V`` at the origin; ``None`` uses the identity.
+    transform : ndarray of shape (dim, dim) or None, default=None
+        Whitening matrix ``T`` (``x = T y``) of the region.
+
+    Returns
+    -------
+    directions : ndarray of shape (dim, dim)
+        Unit rows in whitened coordinates, by decreasing eigenvalue.
+    """
+    A = np.asarray(A, dtype=float)
+    dim = A.shape[0]
+    T = np.eye(dim) if transform is None else np.asarray(transform, dtype=float)
+    P = np.eye(dim) if H is None else 0.5 * (np.asarray(H, dtype=float) + np.asarray(H).T) / 2
+    W = T.T @ (A.T @ P + P @ A) @ T
+    B = T.T @ P @ T
+    W = 0.5 * (W + W.T)
+    B = 0.5 * (B + B.T)
+    try:
+        _, vecs = scipy.linalg.eigh(W, B)
+    except (np.linalg.LinAlgError, ValueError):
+        _, vecs = np.linalg.eigh(W)
+    vecs = vecs[:, ::-1].T
+    return vecs / np.linalg.norm(vecs, axis=1, keepdims=True)
 
 
 class Region:
@@ -146,6 +190,9 @@ class Region:
         ``"auto"`` uses the closed-form paths of the module docstring when ``V``
         exposes ``quadratic_form()`` (and ``system`` exposes ``linear_part()``);
         ``"none"`` always differentiates by autograd.
+    directions : ndarray of shape (k, dim), optional
+        Whitened start directions for :meth:`seed_directions`; computed from the
+        linearisation (:func:`linearization_directions`) on first use if None.
 
     Attributes
     ----------
@@ -154,7 +201,7 @@ class Region:
     """
 
     def __init__(self, system, V, rho, kind="sublevel", transform=None,
-                 dtype=torch.float64, device="cpu", structure="auto"):
+                 dtype=torch.float64, device="cpu", structure="auto", directions=None):
         if kind not in REGION_KINDS:
             raise ValueError(f"region must be one of {REGION_KINDS}, got {kind!r}")
         if structure not in STRUCTURES:
@@ -172,6 +219,7 @@ class Region:
         self.T = torch.as_tensor(T, dtype=self.dtype, device=self.device)
         self.n_non_star_rays = 0
         self._reference = None
+        self._directions = None if directions is None else np.asarray(directions, dtype=float)
         self.path = "autograd"
         P = _hook(V, "quadratic_form") if structure == "auto" else None
         if P is not None and P.shape == (self.dim, self.dim):
@@ -200,8 +248,27 @@ class Region:
         if self._reference is None:
             self._reference = Region(self.system, self.V, self.rho, kind=self.kind,
                                      transform=self._T_np, dtype=torch.float64,
-                                     device=self.device, structure="none")
+                                     device=self.device, structure="none",
+                                     directions=self._directions)
         return self._reference
+
+    def seed_directions(self):
+        """Unit whitened directions of the linearisation's stationary rays, both signs.
+
+        Returns
+        -------
+        directions : torch.Tensor of shape (2 k, dim)
+            ``+d`` and ``-d`` for every row ``d`` of :func:`linearization_directions`
+            (or of the ``directions`` given at construction).
+        """
+        if self._directions is None:
+            from roacert.systems._checks import jacobian_at_origin
+
+            self._directions = linearization_directions(
+                jacobian_at_origin(self.system), _hessian_at_origin(self.V, self.dim),
+                self._T_np)
+        D = self._tensor(self._directions)
+        return torch.cat([D, -D])
 
     def __getstate__(self):
         state = dict(self.__dict__)
@@ -450,6 +517,15 @@ class Region:
     def starts(self, n, generator):
         """``n`` independent start points (whitened) spread over the region."""
         u = torch.randn(n, self.dim, generator=generator, dtype=self.dtype, device=self.device)
+        return self.starts_along(u, generator)
+
+    def starts_along(self, u, generator):
+        """Start points along the (not necessarily unit) whitened directions ``u``.
+
+        Boundary: the crossing of ``V = rho`` along each ray. Sublevel: a point of
+        the ray inside the region, at the radius of a uniform draw from the ball.
+        """
+        n = u.shape[0]
         u = u / torch.linalg.vector_norm(u, dim=1, keepdim=True)
         s = self.radial_crossing(u)
         if self.kind == "sublevel":

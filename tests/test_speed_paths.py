@@ -193,8 +193,9 @@ def test_escaping_chain_is_reported():
 
 def test_sampler_reports_chains_escaping_to_infinity():
     # chains climb Vdot / V towards the x2 axis, where {V <= 2} is unbounded
+    # (the seeded start rays include the x2 axis itself: either message names it)
     reg = Region(ODESystem(lambda x: -x, dim=2), _Saturating(), 2.0)
-    with pytest.raises(UnboundedLevelSetError, match="escaped"):
+    with pytest.raises(UnboundedLevelSetError, match="escaped|stays below"):
         LangevinSampler(n_chains=64, random_state=0, **FAST).sample(reg)
 
 

@@ -125,6 +125,24 @@ class LangevinSampler(BaseEstimator):
         from a fresh start with probability ``reseed_prob`` (it keeps its best value
         so far). Decisions are per chain, so chains stay independent.
     reseed_prob : float, default=0.1
+    linearization_starts : float in [0, 1], default=0.25
+        Share of the chains whose start direction is drawn near one of the
+        ``n_seed_directions`` most dangerous stationary rays of the linearised decay
+        ratio (:func:`~roacert._region.linearization_directions`, both signs, ranked
+        by the monitored quantity where they meet the level), perturbed by a random
+        angle of about ``seed_spread`` radians; the others start uniformly. Each
+        chain draws its kind of start independently from this fixed mixture, so
+        chains stay independent and identically distributed. A uniform start puts
+        almost no chain in the basin of a maximum whose basin is a thin cone: on
+        the rotated separable cubic at N = 100 and 200 (``N`` axis maxima), 1024
+        uniform chains miss the global one and the certificate was wrong 5 times in
+        5; the linearisation's rays are exactly its axes. ``0`` restores uniform
+        starts. Costs one evaluation of ``2 dim`` points per level and, once per
+        fit, a symmetric ``dim x dim`` eigenproblem.
+    n_seed_directions : int, default=32
+        How many of the highest-ranked rays share the seeded chains.
+    seed_spread : float, default=0.1
+        Angle, in radians, of the random perturbation of a seeded start direction.
     dither : float or "auto", default="auto"
         Size, relative to the region's radius, of the one random perturbation
         (projected onto the region's tangent cone, then retracted) drawn around each
@@ -225,6 +243,9 @@ class LangevinSampler(BaseEstimator):
         "grad_clip": [Interval(Real, 0, None, closed="neither")],
         "reseed_every": [Interval(Integral, 1, None, closed="left"), None],
         "reseed_prob": [Interval(Real, 0, 1, closed="both")],
+        "linearization_starts": [Interval(Real, 0, 1, closed="both")],
+        "n_seed_directions": [Interval(Integral, 1, None, closed="left")],
+        "seed_spread": [Interval(Real, 0, None, closed="left")],
         "dither": [Interval(Real, 0, None, closed="left"), StrOptions({"auto"})],
         "precondition": ["boolean"],
         "dtype": [StrOptions({"float64", "float32"})],
@@ -236,8 +257,9 @@ class LangevinSampler(BaseEstimator):
     }
 
     def __init__(self, *, n_chains=1024, n_steps=300, step_size=0.02, temperature=0.05,
-                 n_polish_steps=1000, polish_tol=1e-8, polish_momentum=0.95, grad_clip=10.0, reseed_every=None,
-                 reseed_prob=0.1, dither="auto", precondition=True, dtype="float64",
+                 n_polish_steps=1000, polish_tol=1e-8, polish_momentum=0.95, grad_clip=10.0,
+                 reseed_every=None, reseed_prob=0.1, linearization_starts=0.25,
+                 n_seed_directions=32, seed_spread=0.1, dither="auto", precondition=True, dtype="float64",
                  device="cpu", chunk_size="auto", memory_budget=512 * 2**20, n_jobs=None,
                  random_state=None):
         self.n_chains = n_chains
@@ -250,6 +272,9 @@ class LangevinSampler(BaseEstimator):
         self.grad_clip = grad_clip
         self.reseed_every = reseed_every
         self.reseed_prob = reseed_prob
+        self.linearization_starts = linearization_starts
+        self.n_seed_directions = n_seed_directions
+        self.seed_spread = seed_spread
         self.dither = dither
         self.precondition = precondition
         self.dtype = dtype
@@ -318,11 +343,13 @@ class LangevinSampler(BaseEstimator):
         rng = check_random_state(self.random_state)
         seeds = rng.randint(np.iinfo(np.int32).max, size=len(sizes))
         stop = bool(stop_on_counterexample)
+        rays = self.seed_rays(region)
         if len(sizes) == 1:
-            chunks = [self._sample_chunk(copy.copy(region), sizes[0], int(seeds[0]), stop)]
+            chunks = [self._sample_chunk(copy.copy(region), sizes[0], int(seeds[0]), stop,
+                                         rays)]
         else:
             parallel = Parallel(n_jobs=self.n_jobs, return_as="generator")
-            jobs = (delayed(self._sample_chunk)(copy.copy(region), size, int(seed), stop)
+            jobs = (delayed(self._sample_chunk)(copy.copy(region), size, int(seed), stop, rays)
                     for size, seed in zip(sizes, seeds))
             chunks = []
             with warnings.catch_warnings():
@@ -333,18 +360,61 @@ class LangevinSampler(BaseEstimator):
                     if stop and res.counterexample is not None:
                         break
                 del parallel
-        result = _merge(chunks)
+        result = merge_samples(chunks)
         region.n_non_star_rays += result.diagnostics["n_non_star_rays"]
         result.diagnostics["chunk_sizes"] = sizes
         return result
 
-    def _sample_chunk(self, region, n, seed, stop_on_counterexample):
+    def seed_rays(self, region):
+        """The ``n_seed_directions`` linearisation rays that seeded chains start near.
+
+        Parameters
+        ----------
+        region : Region
+
+        Returns
+        -------
+        rays : torch.Tensor of shape (k, dim) or None
+            Unit whitened directions, the highest monitored value where they meet
+            the level first; ``None`` when ``linearization_starts`` is 0.
+        """
+        if not self.linearization_starts:
+            return None
+        D = region.seed_directions()
+        with torch.no_grad():
+            q = torch.cat([region.evaluate(D[i:i + 1024] * region.radial_crossing(
+                D[i:i + 1024])[:, None], need_grad=False)[0]
+                for i in range(0, D.shape[0], 1024)])
+        q = torch.nan_to_num(q, nan=-torch.inf)
+        top = torch.topk(q, min(int(self.n_seed_directions), q.shape[0])).indices
+        return D[top]
+
+    def _starts(self, region, n, gen, rays):
+        """``n`` independent starts from the mixture of uniform and seeded starts."""
+        y = region.starts(n, gen)
+        share = float(self.linearization_starts)
+        if rays is None or share <= 0:
+            return y
+        seeded = torch.rand(n, generator=gen, dtype=y.dtype, device=y.device) < share
+        k = int(seeded.sum())
+        if k:
+            idx = torch.randint(rays.shape[0], (k,), generator=gen, device=y.device)
+            z = torch.randn(k, region.dim, generator=gen, dtype=y.dtype, device=y.device)
+            z = z - (z * rays[idx]).sum(dim=1, keepdim=True) * rays[idx]
+            z = z / torch.linalg.vector_norm(z, dim=1, keepdim=True).clamp(min=1e-300)
+            angle = float(self.seed_spread) * torch.rand(k, 1, generator=gen, dtype=y.dtype,
+                                                         device=y.device)
+            u = rays[idx] * torch.cos(angle) + z * torch.sin(angle)
+            y[seeded] = region.starts_along(u, gen)
+        return y
+
+    def _sample_chunk(self, region, n, seed, stop_on_counterexample, rays=None):
         """One independent batched run of ``n`` chains (the unit of parallelism)."""
         region.n_non_star_rays = 0
         gen = torch.Generator(device=torch.device(self.device))
         gen.manual_seed(int(seed))
         dim = region.dim
-        y = region.starts(n, gen)
+        y = self._starts(region, n, gen, rays)
         q, g, v, nrm = region.evaluate(y)
 
         # scale-free units: radius of the region and spread of q at the starts
@@ -408,7 +478,7 @@ class LangevinSampler(BaseEstimator):
                 flip = torch.rand(n, generator=gen, dtype=y.dtype, device=y.device)
                 flip = flip < self.reseed_prob
                 if torch.any(flip):
-                    y[flip] = region.starts(int(flip.sum()), gen)
+                    y[flip] = self._starts(region, int(flip.sum()), gen, rays)
             y, q, g, v, nrm = region.retract_evaluate(y)
             stopped = record(q, y)
             steps_run += 1
@@ -496,8 +566,12 @@ class LangevinSampler(BaseEstimator):
         )
 
 
-def _merge(chunks):
-    """One :class:`SampleResult` from the chunks' results, in chunk order."""
+def merge_samples(chunks):
+    """One :class:`SampleResult` from independent runs' results, in their order.
+
+    Used for the chunks of one :meth:`LangevinSampler.sample` call and for the
+    successive looks of one level (:class:`~roacert.ROACertifier` ``looks``).
+    """
     if len(chunks) == 1:
         res = chunks[0]
         res.diagnostics["n_chunks"] = 1
