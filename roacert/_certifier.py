@@ -211,6 +211,13 @@ class ROACertifier(BaseEstimator):
         cost hardly depends on the number of chains. Looks too small for 10 block
         maxima are dropped (and not counted in ``k``). Needs a sampler with an
         ``n_chains`` parameter (otherwise one look).
+    warm_start : bool, default=False
+        Start part of each search level's chains (the sampler's ``warm_share``)
+        from the chain states of the level tried before it, scaled radially to the
+        new level, with the sampler's shorter ``n_warm_steps`` Langevin phase.
+        Given the previous level every chain still draws its start from one fixed
+        mixture, so the chains of a level stay i.i.d.; the confirmation run always
+        starts fresh. Needs a sampler whose ``sample`` takes ``warm_start``.
     max_time : float or None, default=None
         Wall-time budget of :meth:`fit` in seconds. It is checked before each
         level after the first starts (a level in progress is finished); when it is spent the
@@ -288,6 +295,7 @@ class ROACertifier(BaseEstimator):
         "confidence": [Interval(Real, 0, 1, closed="neither"), None],
         "region": [StrOptions(set(REGION_KINDS))],
         "confirm": ["boolean"],
+        "warm_start": ["boolean"],
         "looks": [Interval(Integral, 1, None, closed="left"), StrOptions({"auto"})],
         "max_time": [Interval(Real, 0, None, closed="neither"), None],
         "random_state": ["random_state"],
@@ -296,7 +304,7 @@ class ROACertifier(BaseEstimator):
 
     def __init__(self, *, sampler=None, block_maxima=None, tail_estimator=None, search=None,
                  confidence=None, region="sublevel", confirm=True, looks="auto",
-                 max_time=None, random_state=None, verbose=0):
+                 warm_start=False, max_time=None, random_state=None, verbose=0):
         self.sampler = sampler
         self.block_maxima = block_maxima
         self.tail_estimator = tail_estimator
@@ -305,6 +313,7 @@ class ROACertifier(BaseEstimator):
         self.region = region
         self.confirm = confirm
         self.looks = looks
+        self.warm_start = warm_start
         self.max_time = max_time
         self.random_state = random_state
         self.verbose = verbose
@@ -390,7 +399,8 @@ class ROACertifier(BaseEstimator):
                         if round(n * fr) >= _MIN_LOOK_BLOCKS * int(block)} | {int(n)})
         return sizes if len(sizes) > 1 else None
 
-    def _certify(self, system, V, rho, steps, geometry, seed, stage):
+    def _certify(self, system, V, rho, steps, geometry, seed, stage, warm=None):
+        """One level: ``(LevelResult, chain states)``; ``warm`` is ``(states, rho)``."""
         sampler, blocks, tail_proto, _ = steps
         t0 = time.perf_counter()
         transform, directions = geometry
@@ -400,12 +410,14 @@ class ROACertifier(BaseEstimator):
         confidence = tail_proto.get_params()["confidence"]
         common = dict(rho=float(rho), confidence=confidence, region=self.region,
                       seed=int(seed), stage=stage)
+        kwargs = {} if warm is None else {"warm_start": warm}
         sizes = self._look_sizes(sampler, region.dim, blocks)
         if sizes is None:
-            sample = clone(sampler).set_params(random_state=seed).sample(region)
+            sample = clone(sampler).set_params(random_state=seed).sample(region, **kwargs)
             res = self._decide(sample, region, blocks, tail_proto, seed, confidence, common)
             res.time_s = time.perf_counter() - t0
-            return res
+            res.evidence["warm_started"] = warm is not None
+            return res, sample.states
         # Sequential looks: the chains run in groups; after each group the bound of
         # all chains so far is computed at confidence 1 - (1 - c) / looks, and the
         # level stops at the first look that certifies (or at a counterexample). By
@@ -416,7 +428,7 @@ class ROACertifier(BaseEstimator):
         parts, done = [], 0
         for k, (size, look_seed) in enumerate(zip(sizes, look_seeds)):
             part = clone(sampler).set_params(n_chains=size - done, random_state=int(look_seed))
-            parts.append(part.sample(region))
+            parts.append(part.sample(region, **kwargs))
             done = size
             sample = merge_samples(parts)
             res = self._decide(sample, region, blocks, tail_proto, int(look_seed), look_conf,
@@ -428,7 +440,8 @@ class ROACertifier(BaseEstimator):
             if res.status != "inconclusive" or k + 1 == len(sizes):
                 break
         res.time_s = time.perf_counter() - t0
-        return res
+        res.evidence["warm_started"] = warm is not None
+        return res, sample.states
 
     def _decide(self, sample, region, blocks, tail_proto, seed, confidence, common):
         """The level's status from one sample: counterexample, bound and tail checks."""
@@ -515,7 +528,7 @@ class ROACertifier(BaseEstimator):
         steps, _, geometry = self._prepare(system, V)
         rs = self.random_state if random_state is None else random_state
         seed = check_random_state(rs).randint(np.iinfo(np.int32).max)
-        return self._certify(system, V, rho, steps, geometry, seed, "single")
+        return self._certify(system, V, rho, steps, geometry, seed, "single")[0]
 
     # ------------------------------------------------------------------ search
     def fit(self, system, V):
@@ -541,12 +554,20 @@ class ROACertifier(BaseEstimator):
         self._V = V
         self._identity = _identities(system, V)
         deadline = None if self.max_time is None else t_start + float(self.max_time)
+        warm = {"states": None, "rho": None}
 
         def certify(rho, stage):
             if deadline is not None and self.results_ and time.perf_counter() >= deadline:
                 raise _TimeBudgetExceeded
             seed = rng.randint(np.iinfo(np.int32).max)
-            res = self._certify(system, V, rho, steps, geometry, seed, stage)
+            # the confirmation run always starts fresh: its chains must not depend on
+            # the data that chose the level
+            use_warm = self.warm_start and stage != "confirm" and warm["states"] is not None
+            res, states = self._certify(system, V, rho, steps, geometry, seed, stage,
+                                        warm=(warm["states"], warm["rho"]) if use_warm
+                                        else None)
+            if stage != "confirm" and len(states):
+                warm["states"], warm["rho"] = states, float(rho)
             self.results_.append(res)
             if self.verbose:
                 print(f"[roacert] {len(self.results_):>3} rho={rho:<11.6g} {stage:<10} "

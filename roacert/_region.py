@@ -285,6 +285,12 @@ class Region:
         """Map whitened coordinates to states."""
         return y @ self.T.T
 
+    def to_y(self, x):
+        """Map states to whitened coordinates (the inverse of :meth:`to_x`)."""
+        if getattr(self, "_T_inv", None) is None:
+            self._T_inv = self._tensor(np.linalg.inv(self._T_np))
+        return x @ self._T_inv.T
+
     def value(self, y):
         """``V`` at whitened points (no graph)."""
         with torch.no_grad():

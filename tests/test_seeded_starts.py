@@ -121,3 +121,44 @@ def test_looks_run_to_the_last_when_the_first_does_not_decide():
     assert res.status in ("rejected", "inconclusive")
     if res.status == "inconclusive":
         assert res.tail["look"] == 2 and res.evidence["n_chains"] == 1024
+
+
+def test_to_y_inverts_to_x():
+    case = linear_quadratic_case(6, random_state=4)
+    region = _region(case)
+    x = torch.randn(5, 6, dtype=torch.float64, generator=torch.Generator().manual_seed(0))
+    torch.testing.assert_close(region.to_x(region.to_y(x)), x, rtol=1e-12, atol=1e-12)
+
+
+def test_warm_starts_come_from_the_previous_states():
+    case = separable_cubic_case(8, random_state=0)
+    region = _region(case, rho=0.5)
+    states = np.random.RandomState(0).standard_normal((7, 8)) * 0.1
+    sampler = LangevinSampler(warm_share=1.0, linearization_starts=0.0)
+    warm = sampler._warm_points(region, (states, 0.5))
+    y = sampler._starts(region, 200, torch.Generator().manual_seed(1), None, warm)
+    x = region.to_x(y).numpy()
+    # every start is one of the 7 states (inside the region, so not moved)
+    d = np.abs(x[:, None, :] - states[None]).max(axis=2).min(axis=1)
+    assert d.max() < 1e-12
+    assert len({int(np.argmin(np.abs(xi - states).max(axis=1))) for xi in x}) == 7
+    # a higher level scales the states radially by sqrt(rho / rho_previous)
+    warm2 = sampler._warm_points(_region(case, rho=2.0), (states, 0.5))
+    np.testing.assert_allclose(region.to_x(warm2).numpy(), 2.0 * states, rtol=1e-12)
+    with pytest.raises(ValueError, match="shape"):
+        sampler._warm_points(region, (states[:, :3], 0.5))
+    with pytest.raises(ValueError, match="positive"):
+        sampler._warm_points(region, (states, 0.0))
+
+
+def test_fit_with_warm_start(vdp):
+    from roacert.lyapunov import QuadraticLyapunov
+
+    V = QuadraticLyapunov.from_linearization(vdp)
+    cert = ROACertifier(warm_start=True, confidence=0.99, random_state=0).fit(vdp, V)
+    warm = [r.evidence["warm_started"] for r in cert.results_]
+    stages = [r.stage for r in cert.results_]
+    assert warm[0] is False and all(warm[1:stages.index("confirm")])
+    assert not any(w for w, s in zip(warm, stages) if s == "confirm")
+    assert 0.97 * 2.304478 <= cert.certified_rho_ <= 2.304478
+    assert cert.confirmed_

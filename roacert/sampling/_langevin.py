@@ -139,6 +139,15 @@ class LangevinSampler(BaseEstimator):
         5; the linearisation's rays are exactly its axes. ``0`` restores uniform
         starts. Costs one evaluation of ``2 dim`` points per level and, once per
         fit, a symmetric ``dim x dim`` eigenproblem.
+    warm_share : float in [0, 1], default=0.5
+        When :meth:`sample` gets ``warm_start`` (the previous level's chain states,
+        see ``ROACertifier(warm_start=True)``), the share of chains that start from
+        one of those states, drawn uniformly with replacement and scaled radially by
+        ``sqrt(rho / rho_previous)``; the other chains start as without a warm
+        start. Given the previous level, every chain draws its start from the same
+        fixed mixture, so the chains stay i.i.d.
+    n_warm_steps : int, default=75
+        Langevin steps of a warm-started run (instead of ``n_steps``).
     n_seed_directions : int, default=32
         How many of the highest-ranked rays share the seeded chains.
     seed_spread : float, default=0.1
@@ -245,6 +254,8 @@ class LangevinSampler(BaseEstimator):
         "reseed_prob": [Interval(Real, 0, 1, closed="both")],
         "linearization_starts": [Interval(Real, 0, 1, closed="both")],
         "n_seed_directions": [Interval(Integral, 1, None, closed="left")],
+        "warm_share": [Interval(Real, 0, 1, closed="both")],
+        "n_warm_steps": [Interval(Integral, 0, None, closed="left")],
         "seed_spread": [Interval(Real, 0, None, closed="left")],
         "dither": [Interval(Real, 0, None, closed="left"), StrOptions({"auto"})],
         "precondition": ["boolean"],
@@ -259,7 +270,8 @@ class LangevinSampler(BaseEstimator):
     def __init__(self, *, n_chains=1024, n_steps=300, step_size=0.02, temperature=0.05,
                  n_polish_steps=1000, polish_tol=1e-8, polish_momentum=0.95, grad_clip=10.0,
                  reseed_every=None, reseed_prob=0.1, linearization_starts=0.25,
-                 n_seed_directions=32, seed_spread=0.1, dither="auto", precondition=True, dtype="float64",
+                 n_seed_directions=32, seed_spread=0.1, warm_share=0.5, n_warm_steps=75,
+                 dither="auto", precondition=True, dtype="float64",
                  device="cpu", chunk_size="auto", memory_budget=512 * 2**20, n_jobs=None,
                  random_state=None):
         self.n_chains = n_chains
@@ -275,6 +287,8 @@ class LangevinSampler(BaseEstimator):
         self.linearization_starts = linearization_starts
         self.n_seed_directions = n_seed_directions
         self.seed_spread = seed_spread
+        self.warm_share = warm_share
+        self.n_warm_steps = n_warm_steps
         self.dither = dither
         self.precondition = precondition
         self.dtype = dtype
@@ -317,7 +331,7 @@ class LangevinSampler(BaseEstimator):
         base, extra = divmod(n, n_chunks)
         return [base + (1 if i < extra else 0) for i in range(n_chunks)]
 
-    def sample(self, region, *, stop_on_counterexample=True):
+    def sample(self, region, *, stop_on_counterexample=True, warm_start=None):
         """Run all chains on ``region`` and return a :class:`SampleResult`.
 
         Parameters
@@ -326,6 +340,10 @@ class LangevinSampler(BaseEstimator):
             Built with this sampler's dtype and device.
         stop_on_counterexample : bool, default=True
             Stop at the first verified counterexample.
+        warm_start : tuple (states, rho_previous) or None, default=None
+            Chain states (original coordinates, shape ``(m, dim)``) of a run at
+            level ``rho_previous``; a ``warm_share`` of the chains starts from them
+            and the run has ``n_warm_steps`` Langevin steps.
 
         Returns
         -------
@@ -344,12 +362,14 @@ class LangevinSampler(BaseEstimator):
         seeds = rng.randint(np.iinfo(np.int32).max, size=len(sizes))
         stop = bool(stop_on_counterexample)
         rays = self.seed_rays(region)
+        warm = self._warm_points(region, warm_start)
         if len(sizes) == 1:
             chunks = [self._sample_chunk(copy.copy(region), sizes[0], int(seeds[0]), stop,
-                                         rays)]
+                                         rays, warm)]
         else:
             parallel = Parallel(n_jobs=self.n_jobs, return_as="generator")
-            jobs = (delayed(self._sample_chunk)(copy.copy(region), size, int(seed), stop, rays)
+            jobs = (delayed(self._sample_chunk)(copy.copy(region), size, int(seed), stop, rays,
+                                                warm)
                     for size, seed in zip(sizes, seeds))
             chunks = []
             with warnings.catch_warnings():
@@ -389,8 +409,33 @@ class LangevinSampler(BaseEstimator):
         top = torch.topk(q, min(int(self.n_seed_directions), q.shape[0])).indices
         return D[top]
 
-    def _starts(self, region, n, gen, rays):
-        """``n`` independent starts from the mixture of uniform and seeded starts."""
+    def _warm_points(self, region, warm_start):
+        """Whitened warm-start points scaled to the level, or None."""
+        if warm_start is None or not self.warm_share:
+            return None
+        states, rho_prev = warm_start
+        states = np.asarray(states, dtype=float)
+        if states.ndim != 2 or states.shape[1] != region.dim or states.shape[0] == 0:
+            raise ValueError(f"warm_start states must have shape (m, {region.dim}), got "
+                             f"{states.shape}")
+        if not np.isfinite(rho_prev) or rho_prev <= 0:
+            raise ValueError(f"warm_start level must be positive, got {rho_prev!r}")
+        y = region.to_y(region._tensor(states))
+        return y * math.sqrt(region.rho / float(rho_prev))
+
+    def _starts(self, region, n, gen, rays, warm=None):
+        """``n`` independent starts from the mixture of uniform, seeded and warm starts."""
+        y = self._fresh_starts(region, n, gen, rays)
+        if warm is not None:
+            pick = torch.rand(n, generator=gen, dtype=y.dtype, device=y.device)
+            pick = pick < float(self.warm_share)
+            k = int(pick.sum())
+            if k:
+                idx = torch.randint(warm.shape[0], (k,), generator=gen, device=y.device)
+                y[pick] = region.retract(warm[idx])
+        return y
+
+    def _fresh_starts(self, region, n, gen, rays):
         y = region.starts(n, gen)
         share = float(self.linearization_starts)
         if rays is None or share <= 0:
@@ -408,13 +453,14 @@ class LangevinSampler(BaseEstimator):
             y[seeded] = region.starts_along(u, gen)
         return y
 
-    def _sample_chunk(self, region, n, seed, stop_on_counterexample, rays=None):
+    def _sample_chunk(self, region, n, seed, stop_on_counterexample, rays=None, warm=None):
         """One independent batched run of ``n`` chains (the unit of parallelism)."""
         region.n_non_star_rays = 0
         gen = torch.Generator(device=torch.device(self.device))
         gen.manual_seed(int(seed))
         dim = region.dim
-        y = self._starts(region, n, gen, rays)
+        y = self._starts(region, n, gen, rays, warm)
+        n_steps = int(self.n_steps if warm is None else self.n_warm_steps)
         q, g, v, nrm = region.evaluate(y)
 
         # scale-free units: radius of the region and spread of q at the starts
@@ -464,21 +510,21 @@ class LangevinSampler(BaseEstimator):
         steps_run = 0
         eta = self.step_size
         # ---- Langevin phase with linear annealing to zero temperature
-        for k in range(self.n_steps):
+        for k in range(n_steps):
             if stopped:
                 break
-            temp = self.temperature * (1.0 - k / max(self.n_steps, 1)) / dof
+            temp = self.temperature * (1.0 - k / max(n_steps, 1)) / dof
             drift = region.project(clipped_direction(g), v, nrm) * (radius * eta)
             noise = torch.randn(n, dim, generator=gen, dtype=noise_dtype,
                                 device=y.device).to(y.dtype)
             noise = region.project(noise, v, nrm) * (radius * np.sqrt(2.0 * temp * eta))
             y = y + drift + noise
-            if self.reseed_every and (k + 1) % self.reseed_every == 0 and k + 1 < self.n_steps:
+            if self.reseed_every and (k + 1) % self.reseed_every == 0 and k + 1 < n_steps:
                 y = region.retract(y)
                 flip = torch.rand(n, generator=gen, dtype=y.dtype, device=y.device)
                 flip = flip < self.reseed_prob
                 if torch.any(flip):
-                    y[flip] = self._starts(region, int(flip.sum()), gen, rays)
+                    y[flip] = self._starts(region, int(flip.sum()), gen, rays, warm)
             y, q, g, v, nrm = region.retract_evaluate(y)
             stopped = record(q, y)
             steps_run += 1
@@ -562,6 +608,7 @@ class LangevinSampler(BaseEstimator):
             n_evaluations=int(state["evals"]),
             diagnostics={"radius": radius, "q_scale": q_scale,
                          "n_non_star_rays": region.n_non_star_rays, "path": region.path,
+                         "warm_started": warm is not None,
                          "max_observed_working": float(state["max"])},
         )
 
@@ -583,6 +630,7 @@ def merge_samples(chunks):
         "q_scale": float(np.median([c.diagnostics["q_scale"] for c in chunks])),
         "n_non_star_rays": int(sum(c.diagnostics["n_non_star_rays"] for c in chunks)),
         "path": chunks[0].diagnostics["path"],
+        "warm_started": any(c.diagnostics.get("warm_started", False) for c in chunks),
         "max_observed_working": float(max(c.diagnostics["max_observed_working"]
                                           for c in chunks)),
         "n_chunks": len(chunks),
