@@ -27,6 +27,9 @@ Usage::
     python benchmarks/bench_throughput.py                      # everything (long)
     python benchmarks/bench_throughput.py --dims 100 500 --chains 1024 --fit-dims 500
     OMP_NUM_THREADS=1 python benchmarks/bench_throughput.py --threads 1 ...
+    # on a GPU machine (issue: N in {500, 2000, 5000}), after pytest tests/test_cuda.py
+    python benchmarks/bench_throughput.py --device cuda --dims 500 2000 5000 \
+        --autograd-dims 500 --fit-dims 500 2000 5000 --fit-dtypes float64 float32 --skip rss
 """
 
 import argparse
@@ -53,14 +56,24 @@ def load():
         return "load n/a"
 
 
+DEVICE = "cpu"  # set by --device
+
+
+def _sync():
+    if torch.device(DEVICE).type == "cuda":
+        torch.cuda.synchronize()
+
+
 def gemm_rate(m, k, n, dtype, repeats):
-    a = torch.randn(m, k, dtype=dtype)
-    b = torch.randn(k, n, dtype=dtype)
+    a = torch.randn(m, k, dtype=dtype, device=DEVICE)
+    b = torch.randn(k, n, dtype=dtype, device=DEVICE)
     a @ b
+    _sync()
     times = []
     for _ in range(max(repeats, 3)):
         t0 = time.perf_counter()
         a @ b
+        _sync()
         times.append(time.perf_counter() - t0)
     return 2.0 * m * k * n / np.median(times) / 1e9
 
@@ -68,7 +81,8 @@ def gemm_rate(m, k, n, dtype, repeats):
 def step_time(region, chains, dtype, steps, seed):
     def run(k):
         s = LangevinSampler(n_chains=chains, n_steps=k, n_polish_steps=0, dither=0,
-                            dtype=dtype, chunk_size=chains, random_state=seed)
+                            dtype=dtype, chunk_size=chains, device=DEVICE,
+                            random_state=seed)
         t0 = time.perf_counter()
         s.sample(region)
         return time.perf_counter() - t0
@@ -90,7 +104,7 @@ def throughput(args):
                 paths.append(("none", "autograd"))
             for structure, label in paths:
                 region = Region(case.system, case.V, 1.0, transform=T, dtype=dt,
-                                structure=structure)
+                                structure=structure, device=DEVICE)
                 for chains in args.chains:
                     limit = gemm_rate(chains, n, 2 * n, dt, args.repeats)
                     steps = max(2, min(args.steps, int(args.steps * (500 / n) ** 2)))
@@ -107,8 +121,9 @@ def tail_fit(args):
     print(f"\n## Tail fit per level (confidence {args.confidence}, {load()})")
     n = 500 if 500 in args.fit_dims else args.fit_dims[0]
     case = linear_quadratic_case(n, random_state=0)
-    region = Region(case.system, case.V, 1.0, transform=preconditioner(case.V, n))
-    values = LangevinSampler(n_chains=1024, random_state=0).sample(region).values
+    region = Region(case.system, case.V, 1.0, transform=preconditioner(case.V, n),
+                    device=DEVICE)
+    values = LangevinSampler(n_chains=1024, device=DEVICE, random_state=0).sample(region).values
     maxima = BlockMaxima().fit_transform(values)
     times = []
     for r in range(args.repeats):
@@ -130,7 +145,7 @@ def full_fit(args):
         for dname in args.fit_dtypes:
             walls = []
             for r in range(args.fit_repeats):
-                cert = ROACertifier(sampler=LangevinSampler(dtype=dname),
+                cert = ROACertifier(sampler=LangevinSampler(dtype=dname, device=DEVICE),
                                     search=BisectionSearch(rho_low=0.5, rho_high=1.0),
                                     confidence=args.confidence, random_state=r)
                 t0 = time.perf_counter()
@@ -196,13 +211,21 @@ def main(argv=None):
     ap.add_argument("--rss-budgets", type=int, nargs="*", default=[512, 4096],
                     help="memory_budget values in MiB (empty: skip)")
     ap.add_argument("--threads", type=int, default=None)
+    ap.add_argument("--device", default="cpu",
+                    help='torch device of every section but rss, e.g. "cuda"')
     ap.add_argument("--skip", nargs="*", default=[],
                     choices=["throughput", "tail", "fit", "rss"])
     args = ap.parse_args(argv)
+    global DEVICE
+    DEVICE = args.device
+    if torch.device(DEVICE).type == "cuda" and not torch.cuda.is_available():
+        sys.exit("--device cuda: CUDA is not available on this machine")
     if args.threads:
         torch.set_num_threads(args.threads)
-    print(f"# roacert bench_throughput | torch {torch.__version__} | threads "
-          f"{torch.get_num_threads()} | cpus {os.cpu_count()} | "
+    gpu = (f" | {torch.cuda.get_device_name()}" if torch.device(DEVICE).type == "cuda"
+           else "")
+    print(f"# roacert bench_throughput | device {DEVICE}{gpu} | torch {torch.__version__} | "
+          f"threads {torch.get_num_threads()} | cpus {os.cpu_count()} | "
           f"{platform.processor() or platform.machine()} | {load()}")
     for dname, dt in DTYPES.items():
         print(f"GEMM 2048^3 {dname}: {gemm_rate(2048, 2048, 2048, dt, args.repeats):.1f} GFLOP/s")

@@ -129,8 +129,9 @@ class LangevinSampler(BaseEstimator):
         Share of the chains whose start direction is drawn near one of the
         ``n_seed_directions`` most dangerous stationary rays of the linearised decay
         ratio (:func:`~roacert._region.linearization_directions`, both signs, ranked
-        by the monitored quantity where they meet the level), perturbed by a random
-        angle of about ``seed_spread`` radians; the others start uniformly. Each
+        by the monitored quantity where they meet the level; the ray ranked ``r``
+        is drawn with weight ``1 / r``), perturbed by a random angle of at most
+        ``seed_spread`` radians; the others start uniformly. Each
         chain draws its kind of start independently from this fixed mixture, so
         chains stay independent and identically distributed. A uniform start puts
         almost no chain in the basin of a maximum whose basin is a thin cone: on
@@ -443,7 +444,13 @@ class LangevinSampler(BaseEstimator):
         seeded = torch.rand(n, generator=gen, dtype=y.dtype, device=y.device) < share
         k = int(seeded.sum())
         if k:
-            idx = torch.randint(rays.shape[0], (k,), generator=gen, device=y.device)
+            # the r-th ranked ray has weight 1 / r: most seeded chains go where the
+            # linearisation is most dangerous, and the top few block maxima of a
+            # level then come from the same maximum (the order-statistic bound reads
+            # their spacing)
+            weights = 1.0 / torch.arange(1, rays.shape[0] + 1, dtype=torch.float64,
+                                         device=y.device)
+            idx = torch.multinomial(weights, k, replacement=True, generator=gen)
             z = torch.randn(k, region.dim, generator=gen, dtype=y.dtype, device=y.device)
             z = z - (z * rays[idx]).sum(dim=1, keepdim=True) * rays[idx]
             z = z / torch.linalg.vector_norm(z, dim=1, keepdim=True).clamp(min=1e-300)
