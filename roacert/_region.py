@@ -451,8 +451,53 @@ class Region:
             s = self._radial_scale(v)
             out = self._from_products(y, Z, need_grad, scale=s, v=v)
             return (y if s is None else y * s[:, None],) + out
+        if self.path == "autograd":
+            return self._retract_evaluate_autograd(y, need_grad)
         y = self.retract(y)
         return (y,) + self.evaluate(y, need_grad=need_grad)
+
+    def _retract_evaluate_autograd(self, y, need_grad):
+        """Fused retraction and evaluation for the automatic-differentiation path.
+
+        One pass of ``V`` (no graph) finds the points that must move and scales
+        them by the radial guess ``sqrt(target / V)`` (exact when ``V`` is
+        homogeneous of degree 2 along rays, as near the origin). The evaluation
+        at the guesses gives ``V`` there for free: rows that meet the target to
+        the retraction's tolerance are done, which saves the Newton pass that
+        :meth:`retract` would spend to confirm them; the rest are retracted
+        from their original position by :meth:`retract` and evaluated again, so
+        the result is that of ``retract`` then ``evaluate``.
+        """
+        rho = self.rho
+        with torch.no_grad():
+            v0 = self.V(self.to_x(y))
+        if self.kind == "boundary":
+            target = torch.full_like(v0, rho)
+            active = torch.ones_like(v0, dtype=torch.bool)
+        else:
+            inside_core = v0 < _FLOOR * rho
+            active = (v0 > rho) | inside_core
+            target = torch.where(inside_core, torch.full_like(v0, _FLOOR * rho),
+                                 torch.full_like(v0, rho))
+        y_in = y
+        if torch.any(active):
+            scale = torch.sqrt(target / v0.clamp(min=torch.finfo(self.dtype).tiny))
+            y = torch.where(active[:, None], y * scale[:, None], y)
+        q, grad, v, normal = self.evaluate(y, need_grad=need_grad)
+        tol = max(1e-13, 4 * torch.finfo(self.dtype).eps)
+        miss = active & ~(torch.abs(v - target) / target < tol)
+        if torch.any(miss):
+            idx = torch.nonzero(miss)[:, 0]
+            y_fix = self.retract(y_in[idx])
+            out = self.evaluate(y_fix, need_grad=need_grad)
+            y = y.clone()
+            y[idx] = y_fix
+            q, v = q.clone(), v.clone()
+            q[idx], v[idx] = out[0], out[2]
+            if need_grad:
+                grad, normal = grad.clone(), normal.clone()
+                grad[idx], normal[idx] = out[1], out[3]
+        return y, q, grad, v, normal
 
     def radial_crossing(self, u, n_march=48, max_doublings=40):
         """Distance ``s`` along unit whitened directions ``u`` to the first ``V = rho``.

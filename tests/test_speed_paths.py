@@ -236,3 +236,38 @@ def test_float32_certificate_is_valid_and_tight(kind):
     assert res.status == "certified", res.reason
     assert exact <= res.upper_bound <= exact + 0.05 * abs(exact)
     assert res.max_observed <= exact + 1e-12 * abs(exact)
+
+
+class _Quartic:
+    """``V = |x|^2 + |x|^4``: not homogeneous, so the radial guess misses."""
+
+    dim = 6
+
+    def __call__(self, x):
+        r2 = (x ** 2).sum(dim=1)
+        return r2 + r2 ** 2
+
+
+@pytest.mark.parametrize("kind", ["sublevel", "boundary"])
+@pytest.mark.parametrize("quartic", [False, True])
+def test_fused_autograd_retract_evaluate_equals_retract_then_evaluate(kind, quartic):
+    case = linear_quadratic_case(6, random_state=5)
+    V = _Quartic() if quartic else case.V
+    reg = Region(case.system, V, 1.3, kind=kind, structure="none",
+                 transform=None if quartic else preconditioner(case.V, 6))
+    assert reg.path == "autograd"
+    g = torch.Generator().manual_seed(2)
+    y = reg.starts(200, g)
+    # a mix of points outside, inside and inside the excluded core
+    y = y * torch.cat([torch.full((80,), 1.2), torch.full((80,), 0.7),
+                       torch.full((40,), 1e-5)]).to(torch.float64)[:, None]
+    fused = reg.retract_evaluate(y)
+    y_ref = reg.retract(y)
+    ref = (y_ref,) + reg.evaluate(y_ref)
+    for a, b in zip(fused, ref):
+        torch.testing.assert_close(a, b, rtol=1e-10, atol=1e-12)
+    v = V(reg.to_x(fused[0]))
+    if kind == "boundary":
+        torch.testing.assert_close(v, torch.full_like(v, 1.3), rtol=1e-12, atol=0)
+    else:
+        assert torch.all(v <= 1.3 * (1 + 1e-12))
