@@ -20,9 +20,9 @@ bump-N (the hard case)
     ``f(x) = -x + 0.1 |x|^2 x + A exp(-|x - c|^2 / (2 w^2)) x`` with ``V = |x|^2``:
     ``Vdot = 2 |x|^2 (-1 + 0.1 |x|^2 + A exp(-|x - c|^2 / (2 w^2)))``. Outside the bump
     the level 10 is exact; the bump makes ``Vdot > 0`` exactly on (a slightly deformed)
-    ball around ``c`` (``|c| = 1``, a seeded random direction), so the exact largest level is the smallest
-    ``|x|^2`` at which ``-1 + 0.1 |x|^2 + A exp(...) = 0`` along the ray to ``c``
-    (computed by root finding below). The violating region is a thin target: its
+    ball around ``c`` (``|c| = 1``, a seeded random direction), so the exact largest
+    level is the smallest ``|x|^2`` at which ``-1 + 0.1 |x|^2 + A exp(...) = 0`` along
+    the ray to ``c`` (computed by root finding below). The violating region is a thin target: its
     angular radius is about ``w sqrt(2 ln A)``, a vanishing share of the sphere as the
     dimension grows, and the gradient of ``Vdot`` points at it only from nearby.
 

@@ -107,7 +107,7 @@ def throughput(args):
                                 structure=structure, device=DEVICE)
                 for chains in args.chains:
                     limit = gemm_rate(chains, n, 2 * n, dt, args.repeats)
-                    steps = max(2, min(args.steps, int(args.steps * (500 / n) ** 2)))
+                    steps = max(10, min(args.steps, int(args.steps * (500 / n) ** 2)))
                     t = np.median([step_time(region, chains, dname, steps, r)
                                    for r in range(args.repeats)])
                     gflops = 2.0 * chains * n * 2 * n / t / 1e9
@@ -200,7 +200,8 @@ def main(argv=None):
                     choices=list(DTYPES))
     ap.add_argument("--autograd-dims", type=int, nargs="*", default=[100, 500])
     ap.add_argument("--steps", type=int, default=20,
-                    help="timed steps at N=500 (scaled by (500/N)^2, at least 2)")
+                    help="timed steps at N=500 (scaled by (500/N)^2, at least 10: fewer "
+                         "drown in the noise of the fixed cost)")
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--confidence", type=float, default=0.9999)
     ap.add_argument("--fit-dims", type=int, nargs="*", default=[500, 2000])
