@@ -3,7 +3,8 @@
 Prints, in one run on one machine:
 
 1. the measured GEMM rate (GFLOP/s) for float64 and float32, on a square product
-   and on the sampler's own shape ``(chains, N) x (N, 2N)`` (the limit);
+   and on the sampler's own shape ``(chains, N) x (N, 2N)`` (the limit: the fastest
+   of 10 products, since interference only slows a product down);
 2. sampler Langevin steps/s and achieved GFLOP/s for each ``N`` x chains x dtype,
    counting the useful work of one step as ``2 chains N (2N)`` flops (one product
    with ``[Py | Wy]`` gives value, gradient, normal and retraction on the
@@ -70,12 +71,13 @@ def gemm_rate(m, k, n, dtype, repeats):
     a @ b
     _sync()
     times = []
-    for _ in range(max(repeats, 3)):
+    for _ in range(max(repeats, 10)):
         t0 = time.perf_counter()
         a @ b
         _sync()
         times.append(time.perf_counter() - t0)
-    return 2.0 * m * k * n / np.median(times) / 1e9
+    # the peak: interference on a shared machine only ever slows a product down
+    return 2.0 * m * k * n / np.min(times) / 1e9
 
 
 def step_time(region, chains, dtype, steps, seed):
