@@ -47,6 +47,8 @@ STATUSES = ("certified", "rejected", "inconclusive")
 # "auto" looks: two looks from this dimension up (below it a step costs about the
 # same for a quarter of the chains as for all of them, so a first look saves nothing)
 _AUTO_LOOKS_MIN_DIM = 50
+# relative gap under which a value observed above the bound is a rounding tie
+_TIE_RTOL = 1e-12
 # the fewest block maxima a look (other than the last) must give the tail fit
 _MIN_LOOK_BLOCKS = 10
 
@@ -471,6 +473,13 @@ class ROACertifier(BaseEstimator):
         stats["atoms"] = getattr(tail, "atoms_", None)
         relies_on_gev = bool(getattr(tail, "relies_on_gev_", True))
         bound = float(tail.upper_bound_)
+        if np.isfinite(bound) and bound < sample.max_observed <= bound + _TIE_RTOL * max(
+                abs(bound), abs(sample.max_observed)):
+            # a tie at the top seen through rounding (the same atom evaluated at two
+            # points): the observed value is a valid lower bound of the supremum, so
+            # raising the bound to it is conservative
+            bound = float(sample.max_observed)
+            stats["upper_bound"] = bound
         if not np.isfinite(bound):
             status, reason = "inconclusive", (tail.infinite_reason_
                                               or "the upper bound is infinite")

@@ -162,3 +162,27 @@ def test_fit_with_warm_start(vdp):
     assert not any(w for w, s in zip(warm, stages) if s == "confirm")
     assert 0.97 * 2.304478 <= cert.certified_rho_ <= 2.304478
     assert cert.confirmed_
+
+
+@pytest.mark.parametrize("gap, status", [(1e-14, "certified"), (1e-6, "inconclusive")])
+def test_rounding_tie_above_the_bound_is_not_a_model_failure(gap, status):
+    # outside a bump the decay ratio is constant on spheres: the chains tie at the
+    # top and the largest value seen elsewhere may exceed the tied bound by rounding
+    from roacert import GEVTailEstimator
+    from roacert.sampling import SampleResult
+
+    case = linear_quadratic_case(3, random_state=0)
+    region = _region(case)
+    values = np.full(512, -1.92)
+    sample = SampleResult(values=values, local_maxima=values.copy(),
+                          states=np.zeros((512, 3)), max_observed=-1.92 * (1 - gap),
+                          argmax_state=np.zeros(3), counterexample=None, n_steps_run=1,
+                          n_evaluations=512, diagnostics={"q_scale": 1.0})
+    common = dict(rho=1.0, confidence=0.99, region="sublevel", seed=0, stage="single")
+    res = ROACertifier()._decide(sample, region, BlockMaxima(), GEVTailEstimator(), 0, 0.99,
+                                 common)
+    assert res.status == status, res.reason
+    if status == "certified":
+        assert res.upper_bound == sample.max_observed > -1.92
+    else:
+        assert "below a value the sampler observed" in res.reason
