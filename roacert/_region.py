@@ -468,17 +468,9 @@ class Region:
         from their original position by :meth:`retract` and evaluated again, so
         the result is that of ``retract`` then ``evaluate``.
         """
-        rho = self.rho
         with torch.no_grad():
             v0 = self.V(self.to_x(y))
-        if self.kind == "boundary":
-            target = torch.full_like(v0, rho)
-            active = torch.ones_like(v0, dtype=torch.bool)
-        else:
-            inside_core = v0 < _FLOOR * rho
-            active = (v0 > rho) | inside_core
-            target = torch.where(inside_core, torch.full_like(v0, _FLOOR * rho),
-                                 torch.full_like(v0, rho))
+        active, target = self._retraction_targets(v0)
         y_in = y
         if torch.any(active):
             scale = torch.sqrt(target / v0.clamp(min=torch.finfo(self.dtype).tiny))
@@ -584,6 +576,16 @@ class Region:
             s = s * w.clamp(min=1e-3) ** (1.0 / self.dim)
         return u * s[:, None]
 
+    def _retraction_targets(self, v):
+        """Which points the retraction moves, and the value of ``V`` it moves them to."""
+        rho = self.rho
+        if self.kind == "boundary":
+            return torch.ones_like(v, dtype=torch.bool), torch.full_like(v, rho)
+        inside_core = v < _FLOOR * rho
+        target = torch.where(inside_core, torch.full_like(v, _FLOOR * rho),
+                             torch.full_like(v, rho))
+        return (v > rho) | inside_core, target
+
     def retract(self, y, n_newton=30):
         """Map points back into the region (radial safeguarded Newton on ``V = rho``).
 
@@ -591,23 +593,14 @@ class Region:
         points outside are moved onto the boundary, points too close to the origin
         are pushed out to ``V = _FLOOR * rho``.
         """
-        rho = self.rho
         if self.path != "autograd":
             s = self._radial_scale(self.value(y))
             return y if s is None else y * s[:, None]
         with torch.no_grad():
             v = self.V(self.to_x(y))
-        if self.kind == "boundary":
-            target = torch.full_like(v, rho)
-            active = torch.ones_like(v, dtype=torch.bool)
-        else:
-            outside = v > rho
-            inside_core = v < _FLOOR * rho
-            active = outside | inside_core
-            if not torch.any(active):
-                return y
-            target = torch.where(inside_core, torch.full_like(v, _FLOOR * rho),
-                                 torch.full_like(v, rho))
+        active, target = self._retraction_targets(v)
+        if not torch.any(active):
+            return y
         ya = y[active]
         ta = target[active]
         va = v[active]
