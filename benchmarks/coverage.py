@@ -86,15 +86,12 @@ def synthetic_sample(xi, n, rng):
 
 def combined_bound(b_prof, b_ord, gof_passed, structural):
     """The rule of ``GEVTailEstimator(method="combined")`` (checked against it below)."""
-    bounds = [b_ord]
+    if structural:
+        # a structural exponent carries the bound alone (the profile is only reported)
+        return b_ord
     if not gof_passed:
-        if not structural:
-            bounds = []
-    elif math.isinf(b_prof) and structural:
-        pass
-    else:
-        bounds.append(b_prof)
-    return max(bounds) if bounds else math.inf
+        return math.inf
+    return max(b_ord, b_prof)
 
 
 def synthetic_study(reps, n_gof, n_boot, boot_ns, seed=0, ns=(50, 100, 200),
