@@ -62,6 +62,10 @@ def _build_certifier(args, base=None, rho_low=None, rho_high=None):
         params["confidence"] = args.confidence
     if args.max_time is not None:
         params["max_time"] = args.max_time
+    if args.looks is not None:
+        params["looks"] = args.looks
+    if args.warm_start:
+        params["warm_start"] = True
     if "max_time" in params and "max_time" not in cert.get_params():
         raise CLIError("--max-time needs a roacert with ROACertifier(max_time=...)")
     sampler = cert.get_params()["sampler"]
@@ -263,6 +267,18 @@ def _benchmark(args):
 
 
 # ----------------------------------------------------------------------------- parser
+def _looks(text):
+    if text == "auto":
+        return text
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is neither an int nor 'auto'") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"looks must be >= 1, got {value}")
+    return value
+
+
 def _common(p, *, out_help):
     p.add_argument("--confidence", type=float, default=None,
                    help="confidence of each level's upper bound (default 0.99)")
@@ -272,6 +288,11 @@ def _common(p, *, out_help):
                    help="wall-time budget in seconds; the best level so far is reported")
     p.add_argument("--chains", type=int, default=None,
                    help="number of Langevin chains (default 1024)")
+    p.add_argument("--looks", type=_looks, default=None,
+                   help='sequential looks per level: an int >= 1 or "auto" (the default: '
+                        "2 from 50 dimensions)")
+    p.add_argument("--warm-start", action="store_true", dest="warm_start",
+                   help="start part of each search level's chains from the previous level's")
     p.add_argument("--out", default=".", help=out_help)
     p.add_argument("--json", action="store_true",
                    help="print the JSON audit record on standard output")

@@ -46,6 +46,8 @@ def _spec(tmp_path, text, name="spec.py"):
     ["demo", "--confidence", "1.5"],
     ["demo", "--max-time", "-1"],
     ["demo", "--chains", "8"],
+    ["demo", "--looks", "0"],
+    ["demo", "--looks", "two"],
     ["benchmark", "nope"],
 ])
 def test_usage_errors_exit_2(argv, capsys):
@@ -147,3 +149,15 @@ def test_benchmark_runs_script_with_arguments(tmp_path, monkeypatch):
     code = cli.main(["benchmark", "scalability", str(target), "--n", "10"])
     assert code == 3  # the script's own exit code
     assert target.read_text() == "--n 10"
+
+
+def test_looks_and_warm_start_options_reach_the_certifier():
+    import argparse
+
+    args = argparse.Namespace(seed=1, quiet=True, confidence=None, max_time=None, looks=3,
+                              warm_start=True, device=None, chains=None)
+    cert = cli._build_certifier(args)
+    assert cert.looks == 3 and cert.warm_start is True
+    args.looks, args.warm_start = None, False
+    cert = cli._build_certifier(args)
+    assert cert.looks == "auto" and cert.warm_start is False
