@@ -1,4 +1,5 @@
 import pytest
+import torch
 
 from roacert.ground_truth import load_vdp_reference
 from roacert.systems import VanDerPol
@@ -12,3 +13,12 @@ def vdp_reference():
 @pytest.fixture(scope="session")
 def vdp():
     return VanDerPol()
+
+
+@pytest.fixture
+def one_torch_thread():
+    """One torch thread for the test: small full-batch problems spin-wait otherwise."""
+    n = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(n)

@@ -28,12 +28,7 @@ from roacert.lyapunov import (  # noqa: E402
 )
 from roacert.systems import LinearSystem, ODESystem, SeparableCubic, VanDerPol  # noqa: E402
 
-@pytest.fixture(autouse=True)
-def one_thread():
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 # Grid-exact level of the linearization quadratic (vdp_reference.json).

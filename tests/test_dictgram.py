@@ -9,13 +9,7 @@ from roacert.lyapunov import DictGramLyapunov, QuadraticLyapunov, exact_level_2d
 from roacert.systems import LinearSystem
 
 
-@pytest.fixture(autouse=True)
-def one_thread():
-    # Small full-batch problems: one thread avoids spin-waiting on busy shared cores.
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 def test_level_objective_keeps_the_linearization_quadratic(vdp):
