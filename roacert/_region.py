@@ -220,6 +220,8 @@ class Region:
         self.n_non_star_rays = 0
         self._reference = None
         self._directions = None if directions is None else np.asarray(directions, dtype=float)
+        self._seed_values = None
+        self._T_inv = None
         self.path = "autograd"
         P = _hook(V, "quadratic_form") if structure == "auto" else None
         if P is not None and P.shape == (self.dim, self.dim):
@@ -270,9 +272,32 @@ class Region:
         D = self._tensor(self._directions)
         return torch.cat([D, -D])
 
+    def seed_values(self):
+        """The seed directions and the monitored quantity where each meets the level.
+
+        Computed once per region (the sampler's looks at one level share it).
+
+        Returns
+        -------
+        directions : torch.Tensor of shape (2 k, dim)
+            As :meth:`seed_directions`.
+        q : torch.Tensor of shape (2 k,)
+            Monitored quantity at the first crossing of each ray with ``V = rho``
+            (``-inf`` where it is NaN).
+        """
+        if self._seed_values is None:
+            D = self.seed_directions()
+            with torch.no_grad():
+                q = torch.cat([self.evaluate(D[i:i + 1024] * self.radial_crossing(
+                    D[i:i + 1024])[:, None], need_grad=False)[0]
+                    for i in range(0, D.shape[0], 1024)])
+            self._seed_values = (D, torch.nan_to_num(q, nan=-torch.inf))
+        return self._seed_values
+
     def __getstate__(self):
         state = dict(self.__dict__)
         state["_reference"] = None
+        state["_seed_values"] = None
         return state
 
     # ------------------------------------------------------------------ geometry
@@ -287,7 +312,7 @@ class Region:
 
     def to_y(self, x):
         """Map states to whitened coordinates (the inverse of :meth:`to_x`)."""
-        if getattr(self, "_T_inv", None) is None:
+        if self._T_inv is None:
             self._T_inv = self._tensor(np.linalg.inv(self._T_np))
         return x @ self._T_inv.T
 

@@ -401,12 +401,7 @@ class LangevinSampler(BaseEstimator):
         """
         if not self.linearization_starts:
             return None
-        D = region.seed_directions()
-        with torch.no_grad():
-            q = torch.cat([region.evaluate(D[i:i + 1024] * region.radial_crossing(
-                D[i:i + 1024])[:, None], need_grad=False)[0]
-                for i in range(0, D.shape[0], 1024)])
-        q = torch.nan_to_num(q, nan=-torch.inf)
+        D, q = region.seed_values()
         top = torch.topk(q, min(int(self.n_seed_directions), q.shape[0])).indices
         return D[top]
 
@@ -421,7 +416,7 @@ class LangevinSampler(BaseEstimator):
                              f"{states.shape}")
         if not np.isfinite(rho_prev) or rho_prev <= 0:
             raise ValueError(f"warm_start level must be positive, got {rho_prev!r}")
-        y = region.to_y(region._tensor(states))
+        y = region.to_y(torch.as_tensor(states, dtype=region.dtype, device=region.device))
         return y * math.sqrt(region.rho / float(rho_prev))
 
     def _starts(self, region, n, gen, rays, warm=None):
