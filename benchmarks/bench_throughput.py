@@ -8,7 +8,9 @@ Prints, in one run on one machine:
 2. sampler Langevin steps/s and achieved GFLOP/s for each ``N`` x chains x dtype,
    counting the useful work of one step as ``2 chains N (2N)`` flops (one product
    with ``[Py | Wy]`` gives value, gradient, normal and retraction on the
-   linear-quadratic path), with the ratio achieved / limit;
+   linear-quadratic path), with the ratio achieved / limit: each repeat measures
+   the limit right before its step time, and the ratio printed is the median of
+   the repeats' ratios (steps/s and limit are the medians of their own);
 3. the same on the general automatic-differentiation path (``structure="none"``,
    same flop count, so the ratio says how far the general path is from the
    structured one's useful work);
@@ -108,14 +110,20 @@ def throughput(args):
                 region = Region(case.system, case.V, 1.0, transform=T, dtype=dt,
                                 structure=structure, device=DEVICE)
                 for chains in args.chains:
-                    limit = gemm_rate(chains, n, 2 * n, dt, args.repeats)
                     steps = max(10, min(args.steps, int(args.steps * (500 / n) ** 2)))
-                    t = np.median([step_time(region, chains, dname, steps, r)
-                                   for r in range(args.repeats)])
-                    gflops = 2.0 * chains * n * 2 * n / t / 1e9
-                    rows.append((n, chains, dname, label, 1 / t, gflops, limit))
+                    # each repeat pairs a step time with the GEMM limit measured just
+                    # before it, so that slow drifts of a shared machine cancel
+                    limits, times = [], []
+                    for r in range(args.repeats):
+                        limits.append(gemm_rate(chains, n, 2 * n, dt, 10))
+                        times.append(step_time(region, chains, dname, steps, r))
+                    limits, times = np.array(limits), np.array(times)
+                    work = 2.0 * chains * n * 2 * n / 1e9
+                    ratio = float(np.median(work / times / limits))
+                    t, limit = float(np.median(times)), float(np.median(limits))
+                    rows.append((n, chains, dname, label, 1 / t, work / t, limit, ratio))
                     print(f"{n:>5} {chains:>6} {dname:>7} {label:>16} {1 / t:>8.2f} "
-                          f"{gflops:>8.1f} {limit:>7.1f} {gflops / limit:>6.2f}", flush=True)
+                          f"{work / t:>8.1f} {limit:>7.1f} {ratio:>6.2f}", flush=True)
     return rows
 
 

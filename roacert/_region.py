@@ -355,22 +355,37 @@ class Region:
             return self._from_products(y, y @ self._PW, need_grad)
         if self.path == "quadratic":
             return self._evaluate_quadratic(y, need_grad)
-        y = y.detach().requires_grad_(True)
+        return self._evaluate_autograd(y, need_grad)
+
+    def _evaluate_autograd(self, y, need_grad, x=None):
+        """Automatic-differentiation path of :meth:`evaluate` (``x``: ``to_x(y)`` if known).
+
+        Differentiates in the original coordinates and only ``Vdot``: the ratio's
+        gradient is ``(grad Vdot - q grad V) / V`` with the ``grad V`` that the Lie
+        derivative already computed, and both gradients go to whitened coordinates
+        in one product with ``T``. That saves the backward pass through ``V`` that
+        differentiating ``Vdot / V`` as a whole costs, and the one through ``to_x``.
+        """
+        y = y.detach()
+        x = self.to_x(y) if x is None else x
+        n = y.shape[0]
         with torch.enable_grad():
-            x = self.to_x(y)
-            v, vdot, grad_v = lie_derivative(self.system, self.V, x, create_graph=need_grad,
+            xg = x.detach().requires_grad_(True)
+            v, vdot, grad_v = lie_derivative(self.system, self.V, xg, create_graph=need_grad,
                                              return_grad=True)
-            q = vdot / v if self.kind == "sublevel" else vdot
             grad = normal = None
             if need_grad:
-                (grad,) = torch.autograd.grad(q.sum(), y)
-                grad = grad.detach()
-                g_y = grad_v.detach() @ self.T
-                normal = g_y / torch.linalg.vector_norm(g_y, dim=1, keepdim=True).clamp(
-                    min=torch.finfo(self.dtype).tiny)
-        q = q.detach()
-        v = v.detach()
-        self._check_finite(y.detach(), q, v, vdot.detach(), grad)
+                (g_vdot,) = torch.autograd.grad(vdot.sum(), xg)
+        v, vdot, grad_v = v.detach(), vdot.detach(), grad_v.detach()
+        sublevel = self.kind == "sublevel"
+        q = vdot / v if sublevel else vdot
+        if need_grad:
+            g_q = (g_vdot - q[:, None] * grad_v) / v[:, None] if sublevel else g_vdot
+            G = torch.cat([g_q, grad_v]) @ self.T
+            grad, g_y = G[:n], G[n:]
+            normal = g_y / torch.linalg.vector_norm(g_y, dim=1, keepdim=True).clamp(
+                min=torch.finfo(self.dtype).tiny)
+        self._check_finite(y, q, v, vdot, grad)
         return q, grad, v, normal
 
     def _check_finite(self, y, q, v, vdot, grad=None):
@@ -491,16 +506,22 @@ class Region:
         the retraction's tolerance are done, which saves the Newton pass that
         :meth:`retract` would spend to confirm them; the rest are retracted
         from their original position by :meth:`retract` and evaluated again, so
-        the result is that of ``retract`` then ``evaluate``.
+        the result is that of ``retract`` then ``evaluate``. The states of the
+        scaled points are the scaled states of that first pass (``to_x`` is
+        linear), so the evaluation needs no second product with ``T``.
         """
         with torch.no_grad():
-            v0 = self.V(self.to_x(y))
+            x = self.to_x(y)
+            v0 = self.V(x)
         active, target = self._retraction_targets(v0)
         y_in = y
         if torch.any(active):
-            scale = torch.sqrt(target / v0.clamp(min=torch.finfo(self.dtype).tiny))
-            y = torch.where(active[:, None], y * scale[:, None], y)
-        q, grad, v, normal = self.evaluate(y, need_grad=need_grad)
+            # to_x is linear: the states of the scaled points are the scaled states
+            scale = torch.where(active, torch.sqrt(
+                target / v0.clamp(min=torch.finfo(self.dtype).tiny)), torch.ones_like(v0))
+            y = y * scale[:, None]
+            x = x * scale[:, None]
+        q, grad, v, normal = self._evaluate_autograd(y, need_grad, x=x)
         tol = max(1e-13, 4 * torch.finfo(self.dtype).eps)
         miss = active & ~(torch.abs(v - target) / target < tol)
         if torch.any(miss):

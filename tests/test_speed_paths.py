@@ -271,3 +271,84 @@ def test_fused_autograd_retract_evaluate_equals_retract_then_evaluate(kind, quar
         torch.testing.assert_close(v, torch.full_like(v, 1.3), rtol=1e-12, atol=0)
     else:
         assert torch.all(v <= 1.3 * (1 + 1e-12))
+
+
+def _both_loops(monkeypatch, region, **kwargs):
+    out = []
+    for fused in (True, False):
+        monkeypatch.setattr(LangevinSampler, "_fused", fused)
+        out.append(LangevinSampler(**kwargs).sample(region))
+    return out
+
+
+@pytest.mark.parametrize("kind", ["sublevel", "boundary"])
+@pytest.mark.parametrize("polish", [0, 200])
+def test_fused_linear_quadratic_langevin_follows_the_general_loop(monkeypatch, kind, polish):
+    # same seed, same noise, same update rule: the fused span-coordinates step and the
+    # general loop (explicit gradient, projection and retraction) give the same
+    # trajectories to rounding, with chains on the boundary, inside and retracted
+    case = linear_quadratic_case(12, random_state=4)
+    fast, _ = _pair(case.system, case.V, kind)
+    assert fast.path == "linear-quadratic"
+    a, b = _both_loops(monkeypatch, fast, n_chains=64, n_steps=80, n_polish_steps=polish,
+                       random_state=0)
+    # the polishing's accept/reject decisions amplify rounding differences a little
+    rtol = 1e-11 if polish == 0 else 1e-9
+    np.testing.assert_allclose(a.local_maxima, b.local_maxima, rtol=rtol, atol=1e-13)
+    np.testing.assert_allclose(a.values, b.values, rtol=rtol, atol=1e-13)
+    # near a maximum a value gap eps is a distance of order sqrt(eps)
+    tol_x = 1e-9 if polish == 0 else 1e-4
+    np.testing.assert_allclose(a.states, b.states, rtol=tol_x, atol=tol_x)
+    assert a.n_steps_run == b.n_steps_run and a.n_evaluations == b.n_evaluations
+    # the comparison is not vacuous: the chains moved and climbed
+    starts = LangevinSampler(n_chains=64, n_steps=0, n_polish_steps=0, dither=0,
+                             random_state=0).sample(fast)
+    assert np.median(a.local_maxima - starts.local_maxima) > 1e-3 * abs(case.exact(kind, 1.3))
+
+
+def test_fused_langevin_float32_reaches_the_same_maximum(monkeypatch):
+    case = linear_quadratic_case(12, random_state=4)
+    exact = case.exact("sublevel", 1.3)
+    fast32, _ = _pair(case.system, case.V, "sublevel", dtype=torch.float32)
+    a, b = _both_loops(monkeypatch, fast32, n_chains=128, dtype="float32", random_state=0,
+                       **FAST)
+    for s in (a, b):
+        assert s.max_observed <= exact + 1e-12 * abs(exact)
+        assert abs(s.local_maxima.max() - exact) <= 1e-5 * abs(exact)
+
+
+def test_fused_langevin_stops_at_the_same_counterexample(monkeypatch):
+    # Vdot >= 0 only in a thin cone around the last axis, which uniform starts miss:
+    # the chains climb into it during the Langevin phase
+    M = -np.eye(6)
+    M[5, 5] = 0.02
+    reg = Region(LinearSystem(M), QuadraticLyapunov(np.eye(6)), 1.0)
+    assert reg.path == "linear-quadratic"
+    a, b = _both_loops(monkeypatch, reg, n_chains=64, linearization_starts=0.0,
+                       random_state=3)
+    assert a.counterexample is not None
+    np.testing.assert_allclose(a.counterexample, b.counterexample, rtol=1e-10)
+    assert 0 < a.n_steps_run == b.n_steps_run < 300
+    x = a.counterexample
+    assert x @ x <= 1.0 and x @ (M.T + M) @ x >= 0
+
+
+def test_gaussian_noise_streams_do_not_depend_on_threads():
+    from roacert.sampling._noise import GaussianNoise
+
+    draws = []
+    for concurrent in (True, False):
+        g = torch.Generator().manual_seed(5)
+        noise = GaussianNoise(g, 256, 300)
+        noise.concurrent = concurrent
+        draws.append(torch.stack([noise.draw().clone() for _ in range(3)]))
+    torch.testing.assert_close(draws[0], draws[1], rtol=0, atol=0)
+    d = draws[0]
+    # the two halves are different streams, and every draw is fresh
+    assert not torch.equal(d[0, :128], d[0, 128:])
+    assert not torch.equal(d[0], d[1])
+    # standard normal: 230400 draws, so the mean is within 5 / sqrt(n) = 0.0104 and
+    # the variance within 5 sqrt(2 / n) = 0.0147 of their values (5 sigma)
+    n = d.numel()
+    assert abs(float(d.mean())) < 5 / np.sqrt(n)
+    assert abs(float(d.var()) - 1.0) < 5 * np.sqrt(2 / n)

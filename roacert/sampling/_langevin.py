@@ -16,6 +16,8 @@ from sklearn.utils import check_random_state
 from sklearn.utils._param_validation import Interval, StrOptions
 
 from roacert._region import resolve_dtype
+from roacert.sampling._fused import linear_quadratic_langevin
+from roacert.sampling._noise import GaussianNoise
 
 __all__ = ["LangevinSampler", "SampleResult"]
 
@@ -268,6 +270,10 @@ class LangevinSampler(BaseEstimator):
         "random_state": ["random_state"],
     }
 
+    # the linear-quadratic path runs its Langevin phase through the fused step of
+    # roacert.sampling._fused; the tests switch it off to compare with this loop
+    _fused = True
+
     def __init__(self, *, n_chains=1024, n_steps=300, step_size=0.02, temperature=0.05,
                  n_polish_steps=1000, polish_tol=1e-8, polish_momentum=0.95, grad_clip=10.0,
                  reseed_every=None, reseed_prob=0.1, linearization_starts=0.25,
@@ -484,8 +490,8 @@ class LangevinSampler(BaseEstimator):
 
         def record(q_new, y_new):
             improved = q_new > best_q
-            best_q[improved] = q_new[improved]
-            best_y[improved] = y_new[improved]
+            torch.where(improved, q_new, best_q, out=best_q)
+            torch.where(improved[:, None], y_new, best_y, out=best_y)
             m = int(torch.argmax(q_new))
             qm = float(q_new[m])
             if qm > state["max"]:
@@ -504,23 +510,29 @@ class LangevinSampler(BaseEstimator):
             norm = torch.linalg.vector_norm(grad, dim=1, keepdim=True) * gscale
             return grad * (gscale * torch.clamp(self.grad_clip / norm.clamp(min=1e-300), max=1.0))
 
-        # the noise is drawn in float32 (half the cost of float64 draws on CPU; its
-        # precision is irrelevant to the chain) and cast to the chains' dtype
-        noise_dtype = torch.float32
+        # the noise is drawn in float32 (a sixth of the cost of float64 draws on CPU;
+        # its precision is irrelevant to the chain) and cast to the chains' dtype
+        noise = GaussianNoise(gen, n, dim, dtype=torch.float32, device=y.device)
 
         stopped = record(q, y)
         steps_run = 0
         eta = self.step_size
         # ---- Langevin phase with linear annealing to zero temperature
+        if self._fused and region.path == "linear-quadratic" and not self.reseed_every:
+            # the same update in the span of each chain's products (see _fused)
+            if not stopped:
+                steps_run, stopped = linear_quadratic_langevin(
+                    region, y, n_steps, gen=gen, radius=radius, step_size=eta,
+                    temperature=self.temperature, dof=dof, gscale=gscale,
+                    grad_clip=self.grad_clip, record=record, noise=noise)
+            n_steps = 0
         for k in range(n_steps):
             if stopped:
                 break
             temp = self.temperature * (1.0 - k / max(n_steps, 1)) / dof
             drift = region.project(clipped_direction(g), v, nrm) * (radius * eta)
-            noise = torch.randn(n, dim, generator=gen, dtype=noise_dtype,
-                                device=y.device).to(y.dtype)
-            noise = region.project(noise, v, nrm) * (radius * np.sqrt(2.0 * temp * eta))
-            y = y + drift + noise
+            xi = region.project(noise.draw().to(y.dtype), v, nrm)
+            y = y + drift + xi * (radius * np.sqrt(2.0 * temp * eta))
             if self.reseed_every and (k + 1) % self.reseed_every == 0 and k + 1 < n_steps:
                 y = region.retract(y)
                 flip = torch.rand(n, generator=gen, dtype=y.dtype, device=y.device)
