@@ -13,7 +13,10 @@ Prints, in one run on one machine:
    the repeats' ratios (steps/s and limit are the medians of their own);
 3. the same on the general automatic-differentiation path (``structure="none"``,
    same flop count, so the ratio says how far the general path is from the
-   structured one's useful work);
+   structured one's useful work); for both paths also the flops of every matrix
+   product a step executes (``torch.utils.flop_counter``), as a multiple of the
+   useful work, and the executed ratio: how close the step runs to the GEMM
+   limit, whatever work its path has to do;
 4. the tail-fit time per level (block maxima + ``GEVTailEstimator`` at the given
    confidence) on real sampler output;
 5. the wall time of a full ``ROACertifier().fit`` on the dense linear benchmark with
@@ -93,10 +96,27 @@ def step_time(region, chains, dtype, steps, seed):
     return max(run(5 + steps) - run(5), 1e-9) / steps
 
 
+def step_flops(region, chains, dtype, steps):
+    """Matrix-product flops one Langevin step executes (forward and backward passes)."""
+    from torch.utils.flop_counter import FlopCounterMode
+
+    def count(k):
+        s = LangevinSampler(n_chains=chains, n_steps=k, n_polish_steps=0, dither=0,
+                            dtype=dtype, chunk_size=chains, device=DEVICE, random_state=0)
+        with FlopCounterMode(display=False) as counter:
+            s.sample(region)
+        return counter.get_total_flops()
+
+    k = min(steps, 3)
+    return (count(5 + k) - count(5)) / k
+
+
 def throughput(args):
     print(f"\n## GEMM limit and sampler throughput ({load()})")
+    print("useful: 2 chains N (2N) flops per step (the linear-quadratic product); executed: "
+          "the flops of every matrix product a step runs, counted by FlopCounterMode")
     print(f"{'N':>5} {'chains':>6} {'dtype':>7} {'path':>16} {'steps/s':>8} {'GFLOP/s':>8} "
-          f"{'limit':>7} {'ratio':>6}")
+          f"{'limit':>7} {'ratio':>6} {'exec/useful':>11} {'exec ratio':>10}")
     rows = []
     for n in args.dims:
         case = linear_quadratic_case(n, random_state=0)
@@ -121,9 +141,12 @@ def throughput(args):
                     work = 2.0 * chains * n * 2 * n / 1e9
                     ratio = float(np.median(work / times / limits))
                     t, limit = float(np.median(times)), float(np.median(limits))
-                    rows.append((n, chains, dname, label, 1 / t, work / t, limit, ratio))
+                    executed = step_flops(region, chains, dname, steps) / 1e9 / work
+                    rows.append((n, chains, dname, label, 1 / t, work / t, limit, ratio,
+                                 executed))
                     print(f"{n:>5} {chains:>6} {dname:>7} {label:>16} {1 / t:>8.2f} "
-                          f"{work / t:>8.1f} {limit:>7.1f} {ratio:>6.2f}", flush=True)
+                          f"{work / t:>8.1f} {limit:>7.1f} {ratio:>6.2f} {executed:>11.2f} "
+                          f"{ratio * executed:>10.2f}", flush=True)
     return rows
 
 

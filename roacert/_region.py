@@ -28,7 +28,14 @@ through ``f`` instead of a double backward pass. When the system also exposes
 ratio of two quadratic forms in ``y`` and one step costs a single
 ``(batch, dim) x (dim, 2 dim)`` matrix product for value, gradient, normal and
 retraction together. ``structure="none"`` forces automatic differentiation (the
-reference, used by the tests to check the closed forms).
+reference, used by the tests to check the closed forms). That general path
+differentiates ``Vdot`` only (the ratio's gradient is ``(grad Vdot - q grad V) / V``
+with the ``grad V`` the Lie derivative already has) in the original coordinates,
+and maps both gradients to whitened coordinates in one product; for a dense
+linear ``f`` and quadratic ``V`` given as black boxes it runs ten ``N x N``
+products per step (two for the retraction's ``V``, three for ``f``, ``V`` and
+``grad V``, three for the second-order backward pass, two for the map back),
+five times the linear-quadratic path's work.
 
 The region is assumed star-shaped with respect to the origin: along each ray the
 first crossing of ``V = rho`` bounds the region. Along each start ray the value of

@@ -216,7 +216,17 @@ class LangevinSampler(BaseEstimator):
     region evaluates the gradient of ``Vdot`` with one vector-Jacobian product
     through ``f``, and for a linear system (``LinearSystem``) with a single
     ``(chunk, dim) x (dim, 2 dim)`` product per step; other candidates use
-    automatic differentiation (see :mod:`roacert._region`).
+    automatic differentiation (see :mod:`roacert._region`). On the linear-quadratic
+    path the Langevin phase runs a fused step (:mod:`roacert.sampling._fused`):
+    every vector of the update lies in the span of a chain's position and its two
+    product rows, so a step is that product, one batched ``2 x 4`` product per chain
+    for all the norms and inner products, and five passes over the chains; it
+    follows the general loop's trajectories to rounding (tested).
+
+    **Noise.** Each step draws one float32 Gaussian tensor per chunk, its two
+    halves from two generators (:class:`~roacert.sampling._noise.GaussianNoise`)
+    filled concurrently on CPU; the rows each stream fills depend on the chunk
+    size only, never on the number of threads.
 
     **Distributed runs.** Chunks go through joblib, so a user who outgrows one
     machine changes the backend, not the code. With a Dask cluster::
