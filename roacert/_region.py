@@ -443,11 +443,11 @@ class Region:
                            else grad)
         return q, grad, v, normal
 
-    def _evaluate_quadratic(self, y, need_grad):
-        """Quadratic V, general f: one forward pass of f and one VJP."""
+    def _evaluate_quadratic(self, y, need_grad, X=None):
+        """Quadratic V, general f: one pass of f and one VJP (``X``: ``y @ [T^T | T^T P]``)."""
         n = self.dim
         y = y.detach()
-        X = y @ self._TP
+        X = y @ self._TP if X is None else X
         x, xP = X[:, :n], X[:, n:]
         v = (x * xP).sum(dim=1)
         with torch.enable_grad():
@@ -500,8 +500,13 @@ class Region:
             return (y if s is None else y * s[:, None],) + out
         if self.path == "autograd":
             return self._retract_evaluate_autograd(y, need_grad)
-        y = self.retract(y)
-        return (y,) + self.evaluate(y, need_grad=need_grad)
+        # quadratic path: V = x.xP comes with the product that evaluation needs anyway,
+        # and the exact radial retraction scales that product, not the points again
+        X = y @ self._TP
+        s = self._radial_scale((X[:, : self.dim] * X[:, self.dim:]).sum(dim=1))
+        if s is not None:
+            y, X = y * s[:, None], X * s[:, None]
+        return (y,) + self._evaluate_quadratic(y, need_grad, X=X)
 
     def _retract_evaluate_autograd(self, y, need_grad):
         """Fused retraction and evaluation for the automatic-differentiation path.
