@@ -29,7 +29,6 @@ exists alone (:func:`~roacert.plotting.plot_qq`, :func:`~roacert.plotting.plot_p
 # 64 block maxima from a GEV with shape ``xi = -0.5``, location 0 and scale 1:
 # the right endpoint is ``mu - sigma / xi = 2``.
 import matplotlib.pyplot as plt
-import numpy as np
 
 from roacert import GEVTailEstimator, LangevinSampler, ROACertifier
 from roacert.lyapunov import QuadraticLyapunov

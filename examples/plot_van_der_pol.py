@@ -72,7 +72,7 @@ for name, V in candidates.items():
 # levels, states where ``V <= rho`` and ``Vdot >= 0``: exact proofs that those
 # levels are too large.
 fig, axes = plt.subplots(1, 3, figsize=(15, 5))
-for ax, (name, cert) in zip(axes, fits.items()):
+for ax, (name, cert) in zip(axes, fits.items(), strict=True):
     plot_certified_region(cert, ax, roa_boundary=cycle, xlim=(-3, 3), ylim=(-3.2, 3.2))
     ax.set_title(f"{name}: {100 * cert.score(X, in_roa):.1f}% of the true ROA")
     ax.legend(loc="lower right", fontsize=8)

@@ -11,7 +11,6 @@ how unlucky a correct implementation would have to be to fail it.
 
 import math
 
-import numpy as np
 import pytest
 from scipy import stats
 

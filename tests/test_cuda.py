@@ -18,7 +18,7 @@ def test_evaluation_agrees_on_cpu_and_gpu(structure):
     cpu = Region(case.system, case.V, 1.2, transform=T, structure=structure)
     gpu = Region(case.system, case.V, 1.2, transform=T, structure=structure, device="cuda")
     y = cpu.starts(64, torch.Generator().manual_seed(0)) * 1.1
-    for a, b in zip(cpu.retract_evaluate(y), gpu.retract_evaluate(y.cuda())):
+    for a, b in zip(cpu.retract_evaluate(y), gpu.retract_evaluate(y.cuda()), strict=True):
         assert b.device.type == "cuda"
         np.testing.assert_allclose(a.numpy(), b.cpu().numpy(), rtol=1e-10, atol=1e-12)
 

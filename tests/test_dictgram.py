@@ -8,7 +8,6 @@ from sklearn.utils._param_validation import InvalidParameterError
 from roacert.lyapunov import DictGramLyapunov, QuadraticLyapunov, exact_level_2d, lie_derivative
 from roacert.systems import LinearSystem
 
-
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 

@@ -10,8 +10,13 @@ import pandas as pd  # noqa: E402
 import pytest  # noqa: E402
 from matplotlib.axes import Axes  # noqa: E402
 
-from roacert import BisectionSearch, GEVTailEstimator, LangevinSampler, ROACertifier  # noqa: E402
-from roacert import plotting  # noqa: E402
+from roacert import (  # noqa: E402
+    BisectionSearch,
+    GEVTailEstimator,
+    LangevinSampler,
+    ROACertifier,
+    plotting,  # noqa: E402
+)
 from roacert.ground_truth import separable_cubic_case  # noqa: E402
 from roacert.lyapunov import QuadraticLyapunov  # noqa: E402
 from roacert.tail import gev_rvs, profile_endpoint_bound  # noqa: E402

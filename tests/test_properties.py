@@ -1,13 +1,12 @@
 """Property-based tests (hypothesis) over random small systems and candidates."""
 
 import numpy as np
-import pytest
 import torch
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from roacert._certifier import STATUSES as STATUSES_ALL
 from roacert import BisectionSearch, GEVTailEstimator, LangevinSampler, ROACertifier
+from roacert._certifier import STATUSES as STATUSES_ALL
 from roacert.lyapunov import QuadraticLyapunov, lie_derivative
 from roacert.systems import ODESystem
 from roacert.tail._gev import gev_rvs
@@ -105,7 +104,7 @@ def _check_monotone_in_confidence(xi, n, seed, method):
                                random_state=0).fit(x, dimension=3)
         bounds.append(est.upper_bound_)
     assert all(b >= x.max() for b in bounds)
-    assert all(lo <= hi for lo, hi in zip(bounds, bounds[1:])), bounds
+    assert all(lo <= hi for lo, hi in zip(bounds, bounds[1:], strict=False)), bounds
 
 
 @settings(max_examples=8, **SETTINGS)

@@ -159,7 +159,7 @@ def test_fit_with_warm_start(vdp):
     warm = [r.evidence["warm_started"] for r in cert.results_]
     stages = [r.stage for r in cert.results_]
     assert warm[0] is False and all(warm[1:stages.index("confirm")])
-    assert not any(w for w, s in zip(warm, stages) if s == "confirm")
+    assert not any(w for w, s in zip(warm, stages, strict=True) if s == "confirm")
     assert 0.97 * 2.304478 <= cert.certified_rho_ <= 2.304478
     assert cert.confirmed_
 

@@ -40,7 +40,7 @@ def test_closed_form_matches_autograd(kind, linear):
     assert ref.path == "autograd"
     g = torch.Generator().manual_seed(1)
     y = ref.starts(40, g)
-    for a, b in zip(fast.evaluate(y), ref.evaluate(y)):
+    for a, b in zip(fast.evaluate(y), ref.evaluate(y), strict=True):
         np.testing.assert_allclose(a.numpy(), b.numpy(), rtol=1e-11, atol=1e-13)
     # retraction (exact radial scaling for quadratic V) and the fused step
     y_out = y * torch.linspace(0.01, 2.5, 40, dtype=torch.float64)[:, None]
@@ -49,7 +49,7 @@ def test_closed_form_matches_autograd(kind, linear):
     fused = fast.retract_evaluate(y_out)
     yr = ref.retract(y_out)
     np.testing.assert_allclose(fused[0].numpy(), yr.numpy(), rtol=1e-11, atol=1e-14)
-    for a, b in zip(fused[1:], ref.evaluate(yr)):
+    for a, b in zip(fused[1:], ref.evaluate(yr), strict=True):
         np.testing.assert_allclose(a.numpy(), b.numpy(), rtol=1e-10, atol=1e-12)
     u = y / torch.linalg.vector_norm(y, dim=1, keepdim=True)
     np.testing.assert_allclose(fast.radial_crossing(u).numpy(), ref.radial_crossing(u).numpy(),
@@ -264,7 +264,7 @@ def test_fused_autograd_retract_evaluate_equals_retract_then_evaluate(kind, quar
     fused = reg.retract_evaluate(y)
     y_ref = reg.retract(y)
     ref = (y_ref,) + reg.evaluate(y_ref)
-    for a, b in zip(fused, ref):
+    for a, b in zip(fused, ref, strict=True):
         torch.testing.assert_close(a, b, rtol=1e-10, atol=1e-12)
     v = V(reg.to_x(fused[0]))
     if kind == "boundary":

@@ -12,7 +12,7 @@ from roacert.lyapunov import (
     lie_derivative,
 )
 from roacert.lyapunov._exact2d import exact_level_2d
-from roacert.systems import LinearSystem, ODESystem, VanDerPol, jacobian_at_origin
+from roacert.systems import LinearSystem, ODESystem, jacobian_at_origin
 
 
 def test_vdp_reference_values(vdp, vdp_reference):

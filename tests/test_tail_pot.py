@@ -1,4 +1,4 @@
-"""Peaks-over-threshold cross-check: sign convention, MLE against scipy, bound, degenerate input."""
+"""Peaks-over-threshold cross-check: sign convention, MLE vs scipy, bound, degenerate input."""
 
 import math
 
