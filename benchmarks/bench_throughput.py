@@ -24,9 +24,11 @@ Prints, in one run on one machine:
 6. the peak RSS of a sampler run with ``N = --rss-dim`` and ``--rss-chains`` chains
    (fresh subprocess, ``ru_maxrss``).
 
-Per-step times are the difference between runs with ``5`` and ``5 + --steps``
-Langevin steps (no polishing, no dither), so start-up and the final float64
-re-evaluation cancel. Every figure is the median over ``--repeats`` runs.
+Per-step times are the difference between runs with ``5`` and ``5 + k`` Langevin
+steps (no polishing, no dither), so start-up and the final float64 re-evaluation
+cancel; ``k`` is at least ``--steps`` (scaled) and large enough that the timed steps
+take about twice the fixed part, whose run-to-run variation otherwise swamps the
+difference. Every figure is the median over ``--repeats`` runs.
 
 Usage::
 
@@ -85,7 +87,14 @@ def gemm_rate(m, k, n, dtype, repeats):
     return 2.0 * m * k * n / np.min(times) / 1e9
 
 
-def step_time(region, chains, dtype, steps, seed):
+def step_time(region, chains, dtype, steps, seed, step_guess):
+    """Seconds per Langevin step: the difference of runs with 5 and 5 + k steps.
+
+    ``k`` is at least ``steps`` and large enough that the timed steps take about
+    twice as long as the fixed part of a run (starts, seed rays, the float64
+    re-evaluation), judged from ``step_guess`` seconds per step: with fewer, the
+    fixed part's run-to-run variation swamps the difference.
+    """
     def run(k):
         s = LangevinSampler(n_chains=chains, n_steps=k, n_polish_steps=0, dither=0,
                             dtype=dtype, chunk_size=chains, device=DEVICE,
@@ -93,7 +102,9 @@ def step_time(region, chains, dtype, steps, seed):
         t0 = time.perf_counter()
         s.sample(region)
         return time.perf_counter() - t0
-    return max(run(5 + steps) - run(5), 1e-9) / steps
+    fixed = run(5)
+    k = int(np.clip(np.ceil(2.0 * fixed / step_guess), steps, 500))
+    return max(run(5 + k) - fixed, 1e-9) / k
 
 
 def step_flops(region, chains, dtype, steps):
@@ -134,11 +145,13 @@ def throughput(args):
                     # each repeat pairs a step time with the GEMM limit measured just
                     # before it, so that slow drifts of a shared machine cancel
                     limits, times = [], []
+                    work = 2.0 * chains * n * 2 * n / 1e9
                     for r in range(args.repeats):
                         limits.append(gemm_rate(chains, n, 2 * n, dt, 10))
-                        times.append(step_time(region, chains, dname, steps, r))
+                        # a step costs at least its product (5 of them on autograd)
+                        guess = work / limits[-1] * (1 if structure == "auto" else 5)
+                        times.append(step_time(region, chains, dname, steps, r, guess))
                     limits, times = np.array(limits), np.array(times)
-                    work = 2.0 * chains * n * 2 * n / 1e9
                     ratio = float(np.median(work / times / limits))
                     t, limit = float(np.median(times)), float(np.median(limits))
                     executed = step_flops(region, chains, dname, steps) / 1e9 / work

@@ -105,12 +105,12 @@ def synthetic_study(reps, n_gof, n_boot, boot_ns, seed=0, ns=(50, 100, 200),
             rec = {}  # (method, conf) -> list of bounds
             tim = {}
 
-            def add(method, conf, value, dt):
+            def add(method, conf, value, dt, rec=rec, tim=tim):
                 rec.setdefault((method, conf), []).append(value)
                 tim.setdefault((method, conf), []).append(dt)
 
             checked = False
-            for r in range(reps):
+            for _ in range(reps):
                 raw = synthetic_sample(xi, n, rng)
                 x = raw.max(axis=1)
                 t0 = time.perf_counter()

@@ -24,7 +24,7 @@ after its first failure. The table gives the largest N certified within budget.
 
 Usage::
 
-    python benchmarks/scalability.py                                # full: N up to 2000, 10 min budget
+    python benchmarks/scalability.py       # full: N up to 2000, 10 min budget per task
     python benchmarks/scalability.py --dims 2 5 10 20 50 100 200 --budget 180
     python benchmarks/scalability.py --pipelines roacert64 sos --cubic-dims 10 50
 

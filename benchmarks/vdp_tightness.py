@@ -9,9 +9,9 @@ from candidate quality (exact share). The true area is recomputed from the
 integrated limit cycle.
 
 Candidates: the linearization quadratic; SOS V-lambda alternation of degree 6 and
-8 (``roacert.baselines.sos``, degree 8 started from degree 6; certified by the SOS program itself, by Drake where
-it runs, and by roacert); the paper's Dict-Gram hinge training; roacert's level
-training of Dict-Gram. dReal is tried once (import) and reported.
+8 (``roacert.baselines.sos``, degree 8 started from degree 6; certified by the SOS
+program itself, by Drake where it runs, and by roacert); the paper's Dict-Gram
+hinge training; roacert's level training of Dict-Gram. dReal is tried once (import) and reported.
 
 Usage::
 
@@ -158,7 +158,10 @@ def main(argv=None):
             cands.append((f"SOS deg {deg}", est.V_, wall,
                           f"synthesis {wall:.1f}s (solver {solver:.1f}s){start}"))
             prev = (est, wall)
-    wanted = (lambda name: args.only is None or any(name.startswith(o) for o in args.only))
+
+    def wanted(name):
+        return args.only is None or any(name.startswith(o) for o in args.only)
+
     # 3. Dict-Gram, paper's hinge training.
     if wanted("Dict-Gram hinge (paper)"):
         t1 = time.perf_counter()

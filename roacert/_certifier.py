@@ -428,7 +428,7 @@ class ROACertifier(BaseEstimator):
         look_seeds = np.random.RandomState(seed).randint(np.iinfo(np.int32).max,
                                                          size=len(sizes))
         parts, done = [], 0
-        for k, (size, look_seed) in enumerate(zip(sizes, look_seeds)):
+        for k, (size, look_seed) in enumerate(zip(sizes, look_seeds, strict=True)):
             part = clone(sampler).set_params(n_chains=size - done, random_state=int(look_seed))
             parts.append(part.sample(region, **kwargs))
             done = size

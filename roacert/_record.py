@@ -150,9 +150,10 @@ def describe(obj):
 
 def environment(device="cpu"):
     """Versions of roacert and its numerical stack, the platform and the device."""
-    from roacert._version import __version__
     import scipy
     import sklearn
+
+    from roacert._version import __version__
 
     env = {
         "roacert": __version__, "python": platform.python_version(),

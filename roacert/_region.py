@@ -223,6 +223,9 @@ class Region:
         self.structure = structure
         T = np.eye(self.dim) if transform is None else np.asarray(transform, dtype=float)
         self._T_np = T
+        # no whitening (precondition=False, or a Hessian 2 I at the origin): the maps
+        # between coordinates are skipped, which changes no value (y @ I == y exactly)
+        self._identity = bool(np.array_equal(T, np.eye(self.dim)))
         self.T = torch.as_tensor(T, dtype=self.dtype, device=self.device)
         self.n_non_star_rays = 0
         self._reference = None
@@ -315,10 +318,12 @@ class Region:
 
     def to_x(self, y):
         """Map whitened coordinates to states."""
-        return y @ self.T.T
+        return y if self._identity else y @ self.T.T
 
     def to_y(self, x):
         """Map states to whitened coordinates (the inverse of :meth:`to_x`)."""
+        if self._identity:
+            return x
         if self._T_inv is None:
             self._T_inv = self._tensor(np.linalg.inv(self._T_np))
         return x @ self._T_inv.T
@@ -388,8 +393,11 @@ class Region:
         q = vdot / v if sublevel else vdot
         if need_grad:
             g_q = (g_vdot - q[:, None] * grad_v) / v[:, None] if sublevel else g_vdot
-            G = torch.cat([g_q, grad_v]) @ self.T
-            grad, g_y = G[:n], G[n:]
+            if self._identity:
+                grad, g_y = g_q, grad_v
+            else:
+                G = torch.cat([g_q, grad_v]) @ self.T
+                grad, g_y = G[:n], G[n:]
             normal = g_y / torch.linalg.vector_norm(g_y, dim=1, keepdim=True).clamp(
                 min=torch.finfo(self.dtype).tiny)
         self._check_finite(y, q, v, vdot, grad)

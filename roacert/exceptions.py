@@ -30,7 +30,7 @@ class NonFiniteValueError(RoacertError, RuntimeError):
 
 
 class NotPositiveDefiniteError(RoacertError, ValueError):
-    """The candidate ``V`` is not positive definite (``V(0) != 0`` or ``V(x) <= 0`` at ``x != 0``)."""
+    """The candidate ``V`` is not positive definite (``V(0) != 0`` or ``V <= 0`` at ``x != 0``)."""
 
 
 class NotAnEquilibriumError(RoacertError, ValueError):
@@ -38,8 +38,8 @@ class NotAnEquilibriumError(RoacertError, ValueError):
 
 
 class NotLocallyStableError(RoacertError, ValueError):
-    """The linearization at the origin is not Hurwitz: there is no region of attraction to certify."""
+    """The linearization at the origin is not Hurwitz: no region of attraction to certify."""
 
 
 class UnboundedLevelSetError(RoacertError, ValueError):
-    """The level set ``{V <= rho}`` is not bounded along some direction (``V`` not radially unbounded)."""
+    """``{V <= rho}`` is unbounded in some direction (``V`` is not radially unbounded)."""

@@ -821,7 +821,8 @@ def plot_bisection(history, ax=None, *, annotate=True):
         ax.axvline(certified_rho, color="tab:green", ls="--", lw=1,
                    label=f"certified rho = {certified_rho:.4g}")
     if annotate:
-        for k, (r, m) in enumerate(zip(history["rho"], history["max_observed"]), start=1):
+        pairs = zip(history["rho"], history["max_observed"], strict=True)
+        for k, (r, m) in enumerate(pairs, start=1):
             if np.isfinite(m):
                 ax.annotate(str(k), (r, m), textcoords="offset points", xytext=(3, 3),
                             fontsize=6, color="0.3")

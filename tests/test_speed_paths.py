@@ -352,3 +352,19 @@ def test_gaussian_noise_streams_do_not_depend_on_threads():
     n = d.numel()
     assert abs(float(d.mean())) < 5 / np.sqrt(n)
     assert abs(float(d.var()) - 1.0) < 5 * np.sqrt(2 / n)
+
+
+@pytest.mark.parametrize("kind", ["sublevel", "boundary"])
+def test_unwhitened_autograd_path_skips_the_maps_and_matches_the_closed_form(kind):
+    case = linear_quadratic_case(7, random_state=8)
+    fast = Region(case.system, case.V, 1.3, kind=kind)
+    ref = Region(case.system, case.V, 1.3, kind=kind, structure="none")
+    assert ref._identity and ref.path == "autograd"
+    whitened = Region(case.system, case.V, 1.3, kind=kind, structure="none",
+                      transform=preconditioner(case.V, 7))
+    assert not whitened._identity
+    g = torch.Generator().manual_seed(4)
+    y = ref.starts(50, g) * torch.linspace(0.5, 1.5, 50, dtype=torch.float64)[:, None]
+    assert ref.to_x(y) is y and ref.to_y(y) is y
+    for a, b in zip(fast.retract_evaluate(y), ref.retract_evaluate(y), strict=True):
+        torch.testing.assert_close(a, b, rtol=1e-10, atol=1e-12)

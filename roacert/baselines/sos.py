@@ -75,7 +75,7 @@ def _pmul(p, q):
     out = {}
     for e1, c1 in p.items():
         for e2, c2 in q.items():
-            e = tuple(a + b for a, b in zip(e1, e2))
+            e = tuple(a + b for a, b in zip(e1, e2, strict=True))
             out[e] = out.get(e, 0.0) + c1 * c2
     return out
 
@@ -239,7 +239,7 @@ def candidate_polynomial(V, dim=None):
         return out
     if isinstance(V, PolynomialLyapunov):
         out = {}
-        for e, c in zip(V.exponents, V.coefficients):
+        for e, c in zip(V.exponents, V.coefficients, strict=True):
             key = tuple(int(k) for k in e)
             out[key] = out.get(key, 0.0) + float(c)
         return out
@@ -342,7 +342,7 @@ class _SOSProgram:
         gi, gj = [], []
         for a in range(m):
             for b in range(a, m):
-                e = tuple(p + q for p, q in zip(basis[a], basis[b]))
+                e = tuple(p + q for p, q in zip(basis[a], basis[b], strict=True))
                 k = exps.setdefault(e, len(exps))
                 gi.append(k)
                 gj.append(a * m + b)
@@ -510,7 +510,7 @@ def sos_level(system, V, *, lambda_degree=2, rho_max=None, solver="CLARABEL",
     r2d = _square_norm(n, d)
     aff = prog.add({}, _pmul(r2d, v))
     prog.add(aff, r2d, var=rho_idx, scale=-1.0)
-    for k, e in zip(lam_idx, lam_basis):
+    for k, e in zip(lam_idx, lam_basis, strict=True):
         prog.add(aff, _pmul({e: 1.0}, vdot), var=k)
     prog.add_sos(aff)
     c = np.zeros(prog.n_vars)
@@ -524,7 +524,7 @@ def sos_level(system, V, *, lambda_degree=2, rho_max=None, solver="CLARABEL",
 
     y, status, wall = prog.solve(c, extra=extra, solver=solver,
                                  solver_options=solver_options)
-    lam = {e: float(y[k]) for k, e in zip(lam_idx, lam_basis)}
+    lam = {e: float(y[k]) for k, e in zip(lam_idx, lam_basis, strict=True)}
     return SOSLevelResult(rho=float(y[rho_idx]), multiplier=lam, status=status,
                           solve_time=wall, total_time=time.perf_counter() - t_all,
                           gram_size=prog.gram_sizes[0], d=d)
@@ -650,19 +650,19 @@ class SOSRegionOfAttraction(BaseEstimator):
         self.random_state = random_state
 
     def _v_step(self, f, lam, d, X, n):
-        cp = _require_cvxpy()
+        _require_cvxpy()
         basis = _monomials(n, 2, self.degree)
         prog = _SOSProgram(n)
         idx = prog.new_vars(len(basis))
         r2d = _square_norm(n, d)
         aff = prog.add({}, r2d, scale=-1.0)  # -(x^T x)^d
-        for k, e in zip(idx, basis):
+        for k, e in zip(idx, basis, strict=True):
             mono = {e: 1.0}
             prog.add(aff, _pmul(r2d, mono), var=k)
             prog.add(aff, _pmul(lam, lie_derivative_polynomial(mono, f)), var=k)
         prog.add_sos(aff)
         pos = {}
-        for k, e in zip(idx, basis):
+        for k, e in zip(idx, basis, strict=True):
             prog.add(pos, {e: 1.0}, var=k)
         prog.add(pos, {_unit(n, i, 2): 1.0 for i in range(n)}, scale=-self.eps)
         prog.add_sos(pos)
@@ -670,7 +670,7 @@ class SOSRegionOfAttraction(BaseEstimator):
         Phi = np.stack([_peval({e: 1.0}, X) for e in basis], axis=1)
         obj = Phi.mean(axis=0)
         A = _jacobian_at_origin(f)
-        quad = [(k, e) for k, e in zip(idx, basis) if sum(e) == 2]
+        quad = [(k, e) for k, e in zip(idx, basis, strict=True) if sum(e) == 2]
 
         def extra(y):
             P = 0
@@ -687,7 +687,7 @@ class SOSRegionOfAttraction(BaseEstimator):
             return [-W - self.eps * np.eye(n) >> 0]
 
         y, _, wall = prog.solve(obj, extra=extra, maximize=False, solver=self.solver)
-        v = _pclean({e: float(y[k]) for k, e in zip(idx, basis)})
+        v = _pclean({e: float(y[k]) for k, e in zip(idx, basis, strict=True)})
         return v, wall
 
     @_fit_context(prefer_skip_nested_validation=True)

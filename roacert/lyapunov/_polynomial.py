@@ -180,7 +180,7 @@ class PolynomialLyapunov:
         H : ndarray of shape (dim, dim)
         """
         H = np.zeros((self.dim, self.dim))
-        for e, c in zip(self.exponents, self.coefficients):
+        for e, c in zip(self.exponents, self.coefficients, strict=True):
             if e.sum() != 2:
                 continue
             nz = np.flatnonzero(e)

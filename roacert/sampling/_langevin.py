@@ -387,7 +387,7 @@ class LangevinSampler(BaseEstimator):
             parallel = Parallel(n_jobs=self.n_jobs, return_as="generator")
             jobs = (delayed(self._sample_chunk)(copy.copy(region), size, int(seed), stop, rays,
                                                 warm)
-                    for size, seed in zip(sizes, seeds))
+                    for size, seed in zip(sizes, seeds, strict=True))
             chunks = []
             with warnings.catch_warnings():
                 # leaving the generator at a counterexample cancels the later chunks

@@ -70,7 +70,8 @@ class LinearSystem:
         return self.M
 
     def __repr__(self):
-        return f"LinearSystem(dim={self.dim}, M={np.array2string(self.M, precision=4, threshold=16)})"
+        M = np.array2string(self.M, precision=4, threshold=16)
+        return f"LinearSystem(dim={self.dim}, M={M})"
 
     @classmethod
     def random_dense(cls, n, random_state=None, spectrum=(0.5, 2.0), non_normality=0.5):

@@ -18,9 +18,9 @@ from scipy import stats
 from sklearn.utils import check_random_state
 
 from roacert.tail._gev import (
+    _a_guess,
     _fit_standardised,
     _profile,
-    _a_guess,
     _standardise,
     gev_fit,
     gev_fit_batch,

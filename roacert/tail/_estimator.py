@@ -271,7 +271,8 @@ class GEVTailEstimator(DensityMixin, BaseEstimator):
         if self.pot:
             b_pot = gpd_endpoint_bound(raw, self.confidence)
             self.bound_pot_ = float(b_pot.value)
-            if b_pot.k is not None and _degenerate_reason(np.sort(raw)[::-1][:b_pot.k + 1]) is None:
+            top = np.sort(raw)[::-1][:b_pot.k + 1] if b_pot.k is not None else None
+            if top is not None and _degenerate_reason(top) is None:
                 self.shape_pot_ = float(gpd_fit(raw, b_pot.k).shape)
         reason = _degenerate_reason(x)
         fit = None

@@ -1,0 +1,71 @@
+"""A/B wall time of full fits: two source trees, alternated in one run.
+
+Timings on a shared machine drift by tens of percent between runs, so a speed-up
+is measured here as the median of paired ratios: the fits of tree A and tree B
+alternate (A B, B A, A B, ...), each in a fresh subprocess whose ``PYTHONPATH`` is
+that tree, and every pair is timed under the same conditions.
+
+Cases: ``linear`` is the dense linear benchmark (``linear_quadratic_case(N)``,
+bracket ``[0.5, 1]``), ``cubic`` the rotated separable cubic
+(``separable_cubic_case(N)``), both at confidence 0.9999 with the default sampler.
+
+Usage::
+
+    git worktree add /tmp/roacert-old <commit>
+    python benchmarks/ab_fit.py /tmp/roacert-old . 500 linear float64 4
+"""
+
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+
+CHILD = r'''
+import json, sys, time
+from roacert import BisectionSearch, LangevinSampler, ROACertifier
+from roacert.ground_truth import linear_quadratic_case, separable_cubic_case
+n, family, dtype, seed = int(sys.argv[1]), sys.argv[2], sys.argv[3], int(sys.argv[4])
+if family == "linear":
+    case = linear_quadratic_case(n, random_state=0)
+    search = BisectionSearch(rho_low=0.5, rho_high=1.0)
+else:
+    case = separable_cubic_case(n, random_state=0)
+    search = BisectionSearch()
+cert = ROACertifier(sampler=LangevinSampler(dtype=dtype), search=search, confidence=0.9999,
+                    random_state=seed)
+t0 = time.perf_counter()
+cert.fit(case.system, case.V)
+wall = time.perf_counter() - t0
+bound = cert.certificate_.upper_bound if cert.certificate_ is not None else float("nan")
+print(json.dumps({"wall": wall, "rho": cert.certified_rho_, "bound": bound}))
+'''
+
+
+def main(argv=None):
+    argv = sys.argv[1:] if argv is None else argv
+    if len(argv) != 6:
+        sys.exit(__doc__)
+    roots = [os.path.abspath(argv[0]), os.path.abspath(argv[1])]
+    n, family, dtype, reps = int(argv[2]), argv[3], argv[4], int(argv[5])
+    walls = {r: [] for r in roots}
+    for rep in range(reps):
+        for root in (roots if rep % 2 == 0 else roots[::-1]):
+            env = dict(os.environ, PYTHONPATH=root, OMP_NUM_THREADS="2")
+            out = subprocess.run([sys.executable, "-c", CHILD, str(n), family, dtype, str(rep)],
+                                 env=env, cwd=os.path.dirname(root), capture_output=True,
+                                 text=True)
+            if out.returncode:
+                sys.exit(out.stderr[-2000:])
+            d = json.loads(out.stdout.strip().splitlines()[-1])
+            walls[root].append(d["wall"])
+            print(f"{family} N={n} {dtype} rep {rep} {root}: {d['wall']:6.1f} s "
+                  f"rho {d['rho']:.6g} bound {d['bound']:.6g}", flush=True)
+    a, b = (np.array(walls[r]) for r in roots)
+    print(f"{family} N={n} {dtype}: median A {np.median(a):.1f} s, B {np.median(b):.1f} s, "
+          f"median paired ratio A/B {np.median(a / b):.2f}")
+
+
+if __name__ == "__main__":
+    main()
