@@ -74,6 +74,10 @@ _MARCH_ELEMENTS = 1 << 24
 # ROACertifier).
 _FLOOR = 1e-6
 
+# Sublevel points with V >= rho * (1 - ON_BOUNDARY) are on the boundary: only there
+# does the tangent-cone projection remove an outward component.
+ON_BOUNDARY = 1e-9
+
 
 def resolve_dtype(dtype):
     """Return a torch floating dtype from a string or dtype."""
@@ -703,7 +707,7 @@ class Region:
         """
         dn = torch.linalg.vecdot(d, normal)
         if self.kind == "sublevel":
-            on_boundary = (v >= self.rho * (1 - 1e-9)) & (dn > 0)
+            on_boundary = (v >= self.rho * (1 - ON_BOUNDARY)) & (dn > 0)
             dn = torch.where(on_boundary, dn, torch.zeros_like(dn))
         return torch.addcmul(d, normal, -dn[:, None])
 

@@ -5,8 +5,8 @@ vectors per chain: its raw position ``u`` and the two rows ``Z1 = u Py`` and
 ``Z2 = u Wy`` of one product ``Z = u [Py | Wy]``. The gradient of the decay ratio
 is ``c (Z2 - q Z1)``, the level set's normal is ``Z1 / |Z1|``, the retraction is a
 radial scaling ``s``, and the norms and inner products that the gradient clipping
-and the tangent-cone projection read are entries of the 3 x 3 Gram matrix of
-``(u, Z1, Z2)``. One step is therefore:
+and the tangent-cone projection read are inner products of ``u``, ``Z1``, ``Z2``
+and the noise. One step is therefore:
 
 1. one Gaussian draw, stored next to the point;
 2. the next raw position ``s u + a Z1 + b Z2 + sigma xi`` with per-chain scalars
@@ -27,10 +27,9 @@ import math
 
 import torch
 
-__all__ = ["linear_quadratic_langevin"]
+from roacert._region import ON_BOUNDARY
 
-# Points with V >= rho * (1 - _ON_BOUNDARY) are on the boundary (Region.project).
-_ON_BOUNDARY = 1e-9
+__all__ = ["linear_quadratic_langevin"]
 
 
 def _scalars(region, buf, with_noise):
@@ -62,8 +61,8 @@ def _scalars(region, buf, with_noise):
     return s, q, v, a11, a12, a22, (G[:, 0, 3] if with_noise else None)
 
 
-def linear_quadratic_langevin(region, y, n_steps, *, gen, radius, step_size, temperature,
-                              dof, gscale, grad_clip, record, noise):
+def linear_quadratic_langevin(region, y, n_steps, *, radius, step_size, temperature, dof,
+                              gscale, grad_clip, record, noise):
     """Run the Langevin phase on a linear-quadratic region with the fused step.
 
     Parameters
@@ -74,8 +73,6 @@ def linear_quadratic_langevin(region, y, n_steps, *, gen, radius, step_size, tem
         Retracted start points (whitened), already recorded by the caller.
     n_steps : int
         Langevin steps; the temperature decreases linearly to zero over them.
-    gen : torch.Generator
-        The chunk's generator (not drawn from here).
     radius, step_size, temperature, dof, gscale, grad_clip : float
         As in :meth:`LangevinSampler._sample_chunk`.
     record : callable
@@ -95,7 +92,7 @@ def linear_quadratic_langevin(region, y, n_steps, *, gen, radius, step_size, tem
     PW = region._PW
     tiny = torch.finfo(dtype).tiny
     sublevel = region.kind == "sublevel"
-    edge = region.rho * (1.0 - _ON_BOUNDARY)
+    edge = region.rho * (1.0 - ON_BOUNDARY)
     # [u | Z1 | Z2 | xi]: the raw point, its product and the next step's noise, so
     # that one batched Gram product gives every scalar of a step
     cur = torch.empty(n, 4 * dim, dtype=dtype, device=device)

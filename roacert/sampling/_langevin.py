@@ -532,26 +532,26 @@ class LangevinSampler(BaseEstimator):
             # the same update in the span of each chain's products (see _fused)
             if not stopped:
                 steps_run, stopped = linear_quadratic_langevin(
-                    region, y, n_steps, gen=gen, radius=radius, step_size=eta,
+                    region, y, n_steps, radius=radius, step_size=eta,
                     temperature=self.temperature, dof=dof, gscale=gscale,
                     grad_clip=self.grad_clip, record=record, noise=noise)
-            n_steps = 0
-        for k in range(n_steps):
-            if stopped:
-                break
-            temp = self.temperature * (1.0 - k / max(n_steps, 1)) / dof
-            drift = region.project(clipped_direction(g), v, nrm) * (radius * eta)
-            xi = region.project(noise.draw().to(y.dtype), v, nrm)
-            y = y + drift + xi * (radius * np.sqrt(2.0 * temp * eta))
-            if self.reseed_every and (k + 1) % self.reseed_every == 0 and k + 1 < n_steps:
-                y = region.retract(y)
-                flip = torch.rand(n, generator=gen, dtype=y.dtype, device=y.device)
-                flip = flip < self.reseed_prob
-                if torch.any(flip):
-                    y[flip] = self._starts(region, int(flip.sum()), gen, rays, warm)
-            y, q, g, v, nrm = region.retract_evaluate(y)
-            stopped = record(q, y)
-            steps_run += 1
+        else:
+            for k in range(n_steps):
+                if stopped:
+                    break
+                temp = self.temperature * (1.0 - k / max(n_steps, 1)) / dof
+                drift = region.project(clipped_direction(g), v, nrm) * (radius * eta)
+                xi = region.project(noise.draw().to(y.dtype), v, nrm)
+                y = y + drift + xi * (radius * np.sqrt(2.0 * temp * eta))
+                if self.reseed_every and (k + 1) % self.reseed_every == 0 and k + 1 < n_steps:
+                    y = region.retract(y)
+                    flip = torch.rand(n, generator=gen, dtype=y.dtype, device=y.device)
+                    flip = flip < self.reseed_prob
+                    if torch.any(flip):
+                        y[flip] = self._starts(region, int(flip.sum()), gen, rays, warm)
+                y, q, g, v, nrm = region.retract_evaluate(y)
+                stopped = record(q, y)
+                steps_run += 1
 
         # ---- greedy polishing from each chain's best state, per-chain step size
         y, q = best_y.clone(), best_q.clone()
