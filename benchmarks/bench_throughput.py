@@ -142,6 +142,11 @@ def throughput(args):
                                 structure=structure, device=DEVICE)
                 for chains in args.chains:
                     steps = max(10, min(args.steps, int(args.steps * (500 / n) ** 2)))
+                    # untimed warm-up: the region caches its seed rays on first use
+                    # (seconds at N = 2000), which would otherwise land in one run
+                    LangevinSampler(n_chains=chains, n_steps=1, n_polish_steps=0, dither=0,
+                                    dtype=dname, chunk_size=chains, device=DEVICE,
+                                    random_state=0).sample(region)
                     # each repeat pairs a step time with the GEMM limit measured just
                     # before it, so that slow drifts of a shared machine cancel
                     limits, times = [], []
