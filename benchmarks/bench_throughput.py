@@ -87,6 +87,12 @@ def gemm_rate(m, k, n, dtype, repeats):
     return 2.0 * m * k * n / np.min(times) / 1e9
 
 
+def _langevin_only(chains, dtype, n_steps, seed):
+    """A sampler that runs ``n_steps`` Langevin steps and nothing else (no polish, no dither)."""
+    return LangevinSampler(n_chains=chains, n_steps=n_steps, n_polish_steps=0, dither=0,
+                           dtype=dtype, chunk_size=chains, device=DEVICE, random_state=seed)
+
+
 def step_time(region, chains, dtype, steps, seed, step_guess):
     """Seconds per Langevin step: the difference of runs with 5 and 5 + k steps.
 
@@ -96,9 +102,7 @@ def step_time(region, chains, dtype, steps, seed, step_guess):
     fixed part's run-to-run variation swamps the difference.
     """
     def run(k):
-        s = LangevinSampler(n_chains=chains, n_steps=k, n_polish_steps=0, dither=0,
-                            dtype=dtype, chunk_size=chains, device=DEVICE,
-                            random_state=seed)
+        s = _langevin_only(chains, dtype, k, seed)
         t0 = time.perf_counter()
         s.sample(region)
         return time.perf_counter() - t0
@@ -112,8 +116,7 @@ def step_flops(region, chains, dtype, steps):
     from torch.utils.flop_counter import FlopCounterMode
 
     def count(k):
-        s = LangevinSampler(n_chains=chains, n_steps=k, n_polish_steps=0, dither=0,
-                            dtype=dtype, chunk_size=chains, device=DEVICE, random_state=0)
+        s = _langevin_only(chains, dtype, k, 0)
         with FlopCounterMode(display=False) as counter:
             s.sample(region)
         return counter.get_total_flops()
@@ -144,9 +147,7 @@ def throughput(args):
                     steps = max(10, min(args.steps, int(args.steps * (500 / n) ** 2)))
                     # untimed warm-up: the region caches its seed rays on first use
                     # (seconds at N = 2000), which would otherwise land in one run
-                    LangevinSampler(n_chains=chains, n_steps=1, n_polish_steps=0, dither=0,
-                                    dtype=dname, chunk_size=chains, device=DEVICE,
-                                    random_state=0).sample(region)
+                    _langevin_only(chains, dname, 1, 0).sample(region)
                     # each repeat pairs a step time with the GEMM limit measured just
                     # before it, so that slow drifts of a shared machine cancel
                     limits, times = [], []

@@ -123,7 +123,7 @@ def linear_quadratic_langevin(region, y, n_steps, *, radius, step_size, temperat
         else:
             gnorm = 2.0 * s * torch.sqrt(a22)
             g_n = 2.0 * s * a12 / rn
-            coef2, coef1 = 2.0 * s, torch.zeros_like(s)
+            coef2, coef1 = 2.0 * s, 0.0
         kk = gscale * torch.clamp(grad_clip / (gnorm * gscale).clamp(min=1e-300), max=1.0)
         dn = kk * g_n
         xn = xz / rn
