@@ -25,17 +25,19 @@ e.g. :class:`~roacert.lyapunov.QuadraticLyapunov`) the retraction is an exact ra
 scaling and ``grad Vdot = 2 P f + J_f^T (2 P x)`` needs one vector-Jacobian product
 through ``f`` instead of a double backward pass. When the system also exposes
 ``linear_part()`` (``f = M x``, :class:`~roacert.systems.LinearSystem`), ``q`` is a
-ratio of two quadratic forms in ``y`` and one step costs a single
-``(batch, dim) x (dim, 2 dim)`` matrix product for value, gradient, normal and
-retraction together. ``structure="none"`` forces automatic differentiation (the
-reference, used by the tests to check the closed forms). That general path
-differentiates ``Vdot`` only (the ratio's gradient is ``(grad Vdot - q grad V) / V``
-with the ``grad V`` the Lie derivative already has) in the original coordinates,
-and maps both gradients to whitened coordinates in one product; for a dense
-linear ``f`` and quadratic ``V`` given as black boxes it runs ten ``N x N``
-products per step (two for the retraction's ``V``, three for ``f``, ``V`` and
-``grad V``, three for the second-order backward pass, two for the map back),
-five times the linear-quadratic path's work.
+ratio of two quadratic forms in ``y`` and one step costs a single matrix product
+for value, gradient, normal and retraction together: ``(batch, dim) x (dim, dim)``
+with ``Wy`` when the whitening makes ``V = |y|^2`` (:attr:`Region.sphere`, the
+default), ``(batch, dim) x (dim, 2 dim)`` with ``[Py | Wy]`` otherwise.
+``structure="none"`` forces automatic differentiation (the reference, used by
+the tests to check the closed forms). That general path differentiates ``Vdot``
+only (the ratio's gradient is ``(grad Vdot - q grad V) / V`` with the ``grad V``
+the Lie derivative already has) in the original coordinates, and maps both
+gradients to whitened coordinates in one product; for a dense linear ``f`` and
+quadratic ``V`` given as black boxes it runs ten ``N x N`` products per step (two
+for the retraction's ``V``, three for ``f``, ``V`` and ``grad V``, three for the
+second-order backward pass, two for the map back), ten times the whitened
+linear-quadratic path's single product.
 
 The region is assumed star-shaped with respect to the origin: along each ray the
 first crossing of ``V = rho`` bounds the region. Along each start ray the value of
@@ -77,6 +79,13 @@ _FLOOR = 1e-6
 # Sublevel points with V >= rho * (1 - ON_BOUNDARY) are on the boundary: only there
 # does the tangent-cone projection remove an outward component.
 ON_BOUNDARY = 1e-9
+
+# On the linear-quadratic path, whitening by the quadratic form makes V = |y|^2 up to
+# the rounding of T; when T^T P T is the identity to this tolerance, the path reads
+# V from |y|^2 and needs no product with it (half the flops of a step). The
+# difference is at most this relative amount in the working V, and every reported
+# value is re-evaluated exactly by the float64 reference.
+SPHERE_TOL = 1e-9
 
 
 def resolve_dtype(dtype):
@@ -209,6 +218,9 @@ class Region:
     ----------
     path : {"linear-quadratic", "quadratic", "autograd"}
         How :meth:`evaluate` computes ``q`` and its gradient.
+    sphere : bool
+        True on the linear-quadratic path when the whitening makes ``V = |y|^2``
+        (to :data:`SPHERE_TOL`): a step's product is then ``y Wy`` alone.
     """
 
     def __init__(self, system, V, rho, kind="sublevel", transform=None,
@@ -237,6 +249,7 @@ class Region:
         self._seed_values = None
         self._T_inv = None
         self.path = "autograd"
+        self.sphere = False
         P = _hook(V, "quadratic_form") if structure == "auto" else None
         if P is not None and P.shape == (self.dim, self.dim):
             M = _hook(system, "linear_part")
@@ -244,9 +257,12 @@ class Region:
             Py = 0.5 * (Py + Py.T)
             self._Py = self._tensor(Py)
             if M is not None and M.shape == (self.dim, self.dim):
-                # q = (y Wy y) / (y Py y): one GEMM gives value, gradient and normal
+                # q = (y Wy y) / (y Py y): one GEMM gives value, gradient and normal;
+                # whitened (Py = I): q = (y Wy y) / |y|^2 and the GEMM is with Wy alone
                 Wy = T.T @ (M.T @ P + P @ M) @ T
-                self._PW = self._tensor(np.hstack([Py, 0.5 * (Wy + Wy.T)]))
+                Wy = 0.5 * (Wy + Wy.T)
+                self.sphere = bool(np.max(np.abs(Py - np.eye(self.dim))) <= SPHERE_TOL)
+                self._PW = self._tensor(Wy if self.sphere else np.hstack([Py, Wy]))
                 self.path = "linear-quadratic"
             else:
                 # y -> [x | x P] in one GEMM; grad Vdot = 2 P f + J^T (2 P x)
@@ -335,6 +351,8 @@ class Region:
     def value(self, y):
         """``V`` at whitened points (no graph)."""
         with torch.no_grad():
+            if self.sphere:
+                return (y * y).sum(dim=1)
             if self.path != "autograd":
                 return ((y @ self._Py) * y).sum(dim=1)
             v = self.V(self.to_x(y))
@@ -368,7 +386,7 @@ class Region:
             names the state.
         """
         if self.path == "linear-quadratic":
-            return self._from_products(y, y @ self._PW, need_grad)
+            return self._from_products(y, *self._lq_products(y), need_grad)
         if self.path == "quadratic":
             return self._evaluate_quadratic(y, need_grad)
         return self._evaluate_autograd(y, need_grad)
@@ -422,15 +440,18 @@ class Region:
                 " that V > 0 away from the origin."
             )
 
-    def _from_products(self, y, Z, need_grad, scale=None, v=None):
-        """Linear-quadratic path: ``Z = y @ [Py | Wy]`` gives everything.
+    def _lq_products(self, y):
+        """``(y Py, y Wy)`` of the linear-quadratic path (``y Py`` is ``y`` on a sphere)."""
+        Z = y @ self._PW
+        return (y, Z) if self.sphere else (Z[:, : self.dim], Z[:, self.dim:])
+
+    def _from_products(self, y, Z1, Z2, need_grad, scale=None, v=None):
+        """Linear-quadratic path: ``Z1 = y Py`` and ``Z2 = y Wy`` give everything.
 
         With ``scale`` (per row), the results are those at ``scale * y``: ``V`` and
         ``Vdot`` scale by ``scale**2``, the sublevel ratio not at all, its gradient
-        by ``1 / scale`` and the normal not at all, so ``Z`` is never rescaled.
+        by ``1 / scale`` and the normal not at all, so the products are never rescaled.
         """
-        n = self.dim
-        Z1, Z2 = Z[:, :n], Z[:, n:]
         if v is None:
             v = torch.linalg.vecdot(y, Z1)
         vdot = torch.linalg.vecdot(y, Z2)
@@ -449,7 +470,7 @@ class Region:
                 grad = Z2 * 2.0 if scale is None else Z2 * (2.0 * scale)[:, None]
             inv = 1.0 / torch.linalg.vector_norm(Z1, dim=1).clamp(min=torch.finfo(self.dtype).tiny)
             normal = Z1 * inv[:, None]
-        # grad is finite wherever q and v are (it is a combination of the rows of Z)
+        # grad is finite wherever q and v are (it is a combination of Z1 and Z2)
         self._check_finite(y if scale is None else y * scale[:, None], q, v, vdot,
                            None if bool(torch.isfinite(q).all() & torch.isfinite(v).all())
                            else grad)
@@ -505,10 +526,10 @@ class Region:
         y, q, grad, v, normal
         """
         if self.path == "linear-quadratic":
-            Z = y @ self._PW
-            v = torch.linalg.vecdot(y, Z[:, : self.dim])
+            Z1, Z2 = self._lq_products(y)
+            v = torch.linalg.vecdot(y, Z1)
             s = self._radial_scale(v)
-            out = self._from_products(y, Z, need_grad, scale=s, v=v)
+            out = self._from_products(y, Z1, Z2, need_grad, scale=s, v=v)
             return (y if s is None else y * s[:, None],) + out
         if self.path == "autograd":
             return self._retract_evaluate_autograd(y, need_grad)

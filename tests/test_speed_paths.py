@@ -23,20 +23,22 @@ def _cubic_system(M):
     return ODESystem(f, dim=M.shape[0], name="cubic")
 
 
-def _pair(system, V, kind, rho=1.3, dtype=torch.float64):
-    T = preconditioner(V, system.dim)
+def _pair(system, V, kind, rho=1.3, dtype=torch.float64, whiten=True):
+    T = preconditioner(V, system.dim) if whiten else None
     fast = Region(system, V, rho, kind=kind, transform=T, dtype=dtype)
     ref = Region(system, V, rho, kind=kind, transform=T, dtype=dtype, structure="none")
     return fast, ref
 
 
 @pytest.mark.parametrize("kind", ["sublevel", "boundary"])
-@pytest.mark.parametrize("linear", [True, False])
-def test_closed_form_matches_autograd(kind, linear):
+@pytest.mark.parametrize("linear, whiten", [(True, True), (True, False), (False, True)])
+def test_closed_form_matches_autograd(kind, linear, whiten):
     case = linear_quadratic_case(9, random_state=3)
     system = case.system if linear else _cubic_system(case.system.M)
-    fast, ref = _pair(system, case.V, kind)
+    fast, ref = _pair(system, case.V, kind, whiten=whiten)
     assert fast.path == ("linear-quadratic" if linear else "quadratic")
+    # whitening makes V = |y|^2: the linear-quadratic product is with Wy alone
+    assert fast.sphere == (linear and whiten)
     assert ref.path == "autograd"
     g = torch.Generator().manual_seed(1)
     y = ref.starts(40, g)
@@ -282,14 +284,16 @@ def _both_loops(monkeypatch, region, **kwargs):
 
 
 @pytest.mark.parametrize("kind", ["sublevel", "boundary"])
-@pytest.mark.parametrize("polish", [0, 200])
-def test_fused_linear_quadratic_langevin_follows_the_general_loop(monkeypatch, kind, polish):
+@pytest.mark.parametrize("polish, whiten", [(0, True), (200, True), (0, False)])
+def test_fused_linear_quadratic_langevin_follows_the_general_loop(monkeypatch, kind, polish,
+                                                                  whiten):
     # same seed, same noise, same update rule: the fused span-coordinates step and the
     # general loop (explicit gradient, projection and retraction) give the same
-    # trajectories to rounding, with chains on the boundary, inside and retracted
+    # trajectories to rounding, with chains on the boundary, inside and retracted;
+    # whitened, the step's one product is with Wy (V = |y|^2), unwhitened with [Py | Wy]
     case = linear_quadratic_case(12, random_state=4)
-    fast, _ = _pair(case.system, case.V, kind)
-    assert fast.path == "linear-quadratic"
+    fast, _ = _pair(case.system, case.V, kind, whiten=whiten)
+    assert fast.path == "linear-quadratic" and fast.sphere == whiten
     a, b = _both_loops(monkeypatch, fast, n_chains=64, n_steps=80, n_polish_steps=polish,
                        random_state=0)
     # the polishing's accept/reject decisions amplify rounding differences a little
@@ -368,3 +372,45 @@ def test_unwhitened_autograd_path_skips_the_maps_and_matches_the_closed_form(kin
     assert ref.to_x(y) is y and ref.to_y(y) is y
     for a, b in zip(fast.retract_evaluate(y), ref.retract_evaluate(y), strict=True):
         torch.testing.assert_close(a, b, rtol=1e-10, atol=1e-12)
+
+
+def test_sphere_needs_the_whitening_to_make_V_the_squared_norm():
+    case = linear_quadratic_case(8, random_state=2)
+    T = preconditioner(case.V, 8)
+    Py = T.T @ case.V.quadratic_form() @ T
+    assert np.max(np.abs(Py - np.eye(8))) < 1e-12
+    assert Region(case.system, case.V, 1.3, transform=T).sphere
+    # a whitening off by 1e-6 is not a sphere: the path keeps the product with Py
+    # and still matches automatic differentiation
+    T_off = T * (1 + 1e-6)
+    fast = Region(case.system, case.V, 1.3, transform=T_off)
+    ref = Region(case.system, case.V, 1.3, transform=T_off, structure="none")
+    assert fast.path == "linear-quadratic" and not fast.sphere
+    y = ref.starts(30, torch.Generator().manual_seed(0))
+    for a, b in zip(fast.evaluate(y), ref.evaluate(y), strict=True):
+        np.testing.assert_allclose(a.numpy(), b.numpy(), rtol=1e-11, atol=1e-13)
+    # an identity candidate without whitening is a sphere too (T = I, P = I)
+    assert Region(LinearSystem(case.system.M), QuadraticLyapunov(np.eye(8)), 1.0).sphere
+
+
+def test_gaussian_noise_is_one_normal_call_per_stream_in_any_destination():
+    from roacert.sampling._noise import GaussianNoise
+
+    # block-wise filling (for the cache) consumes each stream as one normal_ call
+    # on its half would, and a float64 destination receives the same numbers cast
+    n, dim = 40, 3301
+    g = torch.Generator().manual_seed(9)
+    noise = GaussianNoise(g, n, dim)
+    noise.block = 4096
+    d1 = noise.draw().clone()
+    d2 = noise.draw(out=torch.empty(n, dim, dtype=torch.float64))
+    d3 = torch.empty(n, dim)
+    assert noise.draw(out=d3) is d3
+    g_ref = torch.Generator().manual_seed(9)
+    seed = int(torch.randint(0, 2**62, (1,), generator=g_ref))
+    second = torch.Generator().manual_seed(seed)
+    for d in (d1, d2.float(), d3):
+        first = torch.empty(n // 2, dim).normal_(generator=g_ref)
+        rest = torch.empty(n - n // 2, dim).normal_(generator=second)
+        torch.testing.assert_close(d, torch.cat([first, rest]), rtol=0, atol=0)
+    assert d2.dtype == torch.float64

@@ -498,19 +498,32 @@ class LangevinSampler(BaseEstimator):
         state = {"max": float(q.max()), "arg": y[int(torch.argmax(q))].clone(),
                  "evals": n, "cex": None}
 
-        def record(q_new, y_new):
+        best_s = None
+
+        def record(q_new, y_new, scale=None):
+            # with ``scale`` (the fused phase), the states are ``scale * y_new``: the
+            # best raw points and their scales are kept, and multiplied once after it
+            nonlocal best_s
             improved = q_new > best_q
             torch.where(improved, q_new, best_q, out=best_q)
             torch.where(improved[:, None], y_new, best_y, out=best_y)
+            if scale is not None:
+                if best_s is None:
+                    best_s = torch.ones_like(best_q)
+                torch.where(improved, scale, best_s, out=best_s)
+
+            def state_of(i):
+                return y_new[i] if scale is None else y_new[i] * scale[i]
+
             m = int(torch.argmax(q_new))
             qm = float(q_new[m])
             if qm > state["max"]:
                 state["max"] = qm
-                state["arg"] = y_new[m].clone()
+                state["arg"] = state_of(m).clone()
             state["evals"] += q_new.shape[0]
             if qm >= 0 and state["cex"] is None:
                 for idx in torch.nonzero(q_new >= 0)[:8, 0]:
-                    x_cex = region.verify_counterexample(y_new[idx])
+                    x_cex = region.verify_counterexample(state_of(idx))
                     if x_cex is not None:
                         state["cex"] = x_cex
                         break
@@ -535,6 +548,8 @@ class LangevinSampler(BaseEstimator):
                     region, y, n_steps, radius=radius, step_size=eta,
                     temperature=self.temperature, dof=dof, gscale=gscale,
                     grad_clip=self.grad_clip, record=record, noise=noise)
+                if best_s is not None:
+                    best_y.mul_(best_s[:, None])
         else:
             for k in range(n_steps):
                 if stopped:

@@ -13,6 +13,28 @@ __all__ = ["GaussianNoise"]
 # Below this many draws the thread hand-off costs more than it saves.
 _CONCURRENT_MIN = 1 << 15
 
+# On CPU each stream fills its rows in blocks of this many numbers (a multiple of
+# 16): torch's float32 normal_ writes uniforms, then transforms them in place, and
+# a block that stays in cache between the two passes costs half as much as a
+# large tensor. The numbers are those of one normal_ call on the whole half.
+_BLOCK = 1 << 16
+
+
+def _fill(t, generator, block):
+    """``t.normal_(generator=generator)`` in blocks of ``block`` numbers (0: one call)."""
+    flat = t.view(-1)
+    m = flat.numel()
+    if not block or m <= block + 16:
+        flat.normal_(generator=generator)
+        return
+    # every block but the last is a multiple of 16 long and the last one is at
+    # least 16 long, so the stream is consumed as by one call on the whole
+    stops = list(range(block, m - 16, block)) + [m]
+    start = 0
+    for stop in stops:
+        flat[start:stop].normal_(generator=generator)
+        start = stop
+
 _POOL = None
 _POOL_PID = None
 _POOL_LOCK = threading.Lock()
@@ -56,15 +78,30 @@ class GaussianNoise:
         self.buffer = torch.empty(n, dim, dtype=dtype, device=device)
         self.split = n // 2
         self.concurrent = device.type == "cpu" and n * dim >= _CONCURRENT_MIN
+        self.block = _BLOCK if device.type == "cpu" and dtype == torch.float32 else 0
 
-    def draw(self):
-        """Fill and return the ``(n, dim)`` buffer (overwritten by the next draw)."""
-        first, rest = self.buffer[: self.split], self.buffer[self.split:]
+    def draw(self, out=None):
+        """Fill and return the ``(n, dim)`` draw.
+
+        Parameters
+        ----------
+        out : torch.Tensor of shape (n, dim), optional
+            Where to put the draw. A contiguous tensor of the noise's dtype is
+            filled directly; any other is filled from the internal buffer (cast).
+            Without it, the internal buffer is returned (overwritten by the next
+            draw). The numbers are the same either way.
+        """
+        direct = out is not None and out.dtype == self.buffer.dtype \
+            and out.is_contiguous() and out.device == self.buffer.device
+        target = out if direct else self.buffer
+        first, rest = target[: self.split], target[self.split:]
         if self.concurrent:
-            job = _pool().submit(rest.normal_, generator=self.second)
-            first.normal_(generator=self.generator)
+            job = _pool().submit(_fill, rest, self.second, self.block)
+            _fill(first, self.generator, self.block)
             job.result()
         else:
-            first.normal_(generator=self.generator)
-            rest.normal_(generator=self.second)
-        return self.buffer
+            _fill(first, self.generator, self.block)
+            _fill(rest, self.second, self.block)
+        if out is None or direct:
+            return target
+        return out.copy_(target)
