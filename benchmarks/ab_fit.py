@@ -1,4 +1,4 @@
-"""A/B wall time of full fits: two source trees, alternated in one run.
+"""A/B wall time of full fits (or of Langevin steps): two source trees, alternated in one run.
 
 Timings on a shared machine drift by tens of percent between runs, so a speed-up
 is measured here as the median of paired ratios: the fits of tree A and tree B
@@ -8,11 +8,16 @@ that tree, and every pair is timed under the same conditions.
 Cases: ``linear`` is the dense linear benchmark (``linear_quadratic_case(N)``,
 bracket ``[0.5, 1]``), ``cubic`` the rotated separable cubic
 (``separable_cubic_case(N)``), both at confidence 0.9999 with the default sampler.
+``langevin:C`` times Langevin steps alone on the whitened dense linear benchmark
+with ``C`` chains (no polishing, no dither; the difference of runs with 5 and
+``5 + k`` steps after an untimed warm-up run, as in ``bench_throughput.py``) and
+reports steps/s.
 
 Usage::
 
     git worktree add /tmp/roacert-old <commit>
     python benchmarks/ab_fit.py /tmp/roacert-old . 500 linear float64 4
+    python benchmarks/ab_fit.py /tmp/roacert-old . 500 langevin:4096 float32 3
 """
 
 import json
@@ -21,6 +26,30 @@ import subprocess
 import sys
 
 import numpy as np
+
+STEPS_CHILD = r'''
+import json, sys, time
+from roacert import LangevinSampler
+from roacert._region import Region, preconditioner
+from roacert.ground_truth import linear_quadratic_case
+n, chains, dtype, seed = int(sys.argv[1]), int(sys.argv[2]), sys.argv[3], int(sys.argv[4])
+case = linear_quadratic_case(n, random_state=0)
+region = Region(case.system, case.V, 1.0, transform=preconditioner(case.V, n), dtype=dtype)
+
+
+def run(k):
+    s = LangevinSampler(n_chains=chains, n_steps=k, n_polish_steps=0, dither=0, dtype=dtype,
+                        chunk_size=chains, random_state=seed)
+    t0 = time.perf_counter()
+    s.sample(region)
+    return time.perf_counter() - t0
+
+
+run(1)
+fixed = run(5)
+k = max(10, min(400, int(4e10 / (chains * n * n))))
+print(json.dumps({"steps_per_s": k / max(run(5 + k) - fixed, 1e-9)}))
+'''
 
 CHILD = r'''
 import json, sys, time
@@ -49,22 +78,31 @@ def main(argv=None):
         sys.exit(__doc__)
     roots = [os.path.abspath(argv[0]), os.path.abspath(argv[1])]
     n, family, dtype, reps = int(argv[2]), argv[3], argv[4], int(argv[5])
+    steps = family.startswith("langevin:")
+    child, arg = (STEPS_CHILD, family.split(":")[1]) if steps else (CHILD, family)
     walls = {r: [] for r in roots}
     for rep in range(reps):
         for root in (roots if rep % 2 == 0 else roots[::-1]):
             env = dict(os.environ, PYTHONPATH=root, OMP_NUM_THREADS="2")
-            out = subprocess.run([sys.executable, "-c", CHILD, str(n), family, dtype, str(rep)],
+            out = subprocess.run([sys.executable, "-c", child, str(n), arg, dtype, str(rep)],
                                  env=env, cwd=os.path.dirname(root), capture_output=True,
                                  text=True)
             if out.returncode:
                 sys.exit(out.stderr[-2000:])
             d = json.loads(out.stdout.strip().splitlines()[-1])
+            if steps:
+                # seconds per step, so that the ratio below is a speed-up as for fits
+                walls[root].append(1.0 / d["steps_per_s"])
+                print(f"{family} N={n} {dtype} rep {rep} {root}: "
+                      f"{d['steps_per_s']:7.2f} steps/s", flush=True)
+                continue
             walls[root].append(d["wall"])
             print(f"{family} N={n} {dtype} rep {rep} {root}: {d['wall']:6.1f} s "
                   f"rho {d['rho']:.6g} bound {d['bound']:.6g}", flush=True)
     a, b = (np.array(walls[r]) for r in roots)
-    print(f"{family} N={n} {dtype}: median A {np.median(a):.1f} s, B {np.median(b):.1f} s, "
-          f"median paired ratio A/B {np.median(a / b):.2f}")
+    unit = "s/step" if steps else "s"
+    print(f"{family} N={n} {dtype}: median A {np.median(a):.4g} {unit}, B {np.median(b):.4g} "
+          f"{unit}, median paired ratio A/B {np.median(a / b):.2f}")
 
 
 if __name__ == "__main__":

@@ -3,12 +3,13 @@
 Prints, in one run on one machine:
 
 1. the measured GEMM rate (GFLOP/s) for float64 and float32, on a square product
-   and on the sampler's own shape ``(chains, N) x (N, 2N)`` (the limit: the fastest
+   and on the sampler's own shape ``(chains, N) x (N, N)`` (the limit: the fastest
    of 10 products, since interference only slows a product down);
 2. sampler Langevin steps/s and achieved GFLOP/s for each ``N`` x chains x dtype,
-   counting the useful work of one step as ``2 chains N (2N)`` flops (one product
-   with ``[Py | Wy]`` gives value, gradient, normal and retraction on the
-   linear-quadratic path), with the ratio achieved / limit: each repeat measures
+   counting the useful work of one step as ``2 chains N N`` flops (on the whitened
+   linear-quadratic path, ``V = |y|^2`` and one product with ``Wy`` gives value,
+   gradient, normal and retraction; an unwhitened region would need ``[Py | Wy]``,
+   twice as much), with the ratio achieved / limit: each repeat measures
    the limit right before its step time, and the ratio printed is the median of
    the repeats' ratios (steps/s and limit are the medians of their own);
 3. the same on the general automatic-differentiation path (``structure="none"``,
@@ -127,7 +128,7 @@ def step_flops(region, chains, dtype, steps):
 
 def throughput(args):
     print(f"\n## GEMM limit and sampler throughput ({load()})")
-    print("useful: 2 chains N (2N) flops per step (the linear-quadratic product); executed: "
+    print("useful: 2 chains N N flops per step (the whitened linear-quadratic product); executed: "
           "the flops of every matrix product a step runs, counted by FlopCounterMode")
     print(f"{'N':>5} {'chains':>6} {'dtype':>7} {'path':>16} {'steps/s':>8} {'GFLOP/s':>8} "
           f"{'limit':>7} {'ratio':>6} {'exec/useful':>11} {'exec ratio':>10}")
@@ -135,6 +136,8 @@ def throughput(args):
     for n in args.dims:
         case = linear_quadratic_case(n, random_state=0)
         T = preconditioner(case.V, n)
+        # the structured path's product: (N, N) with Wy on a sphere, (N, 2N) otherwise
+        width = n if Region(case.system, case.V, 1.0, transform=T).sphere else 2 * n
         for dname in args.dtypes:
             dt = DTYPES[dname]
             paths = [("auto", "linear-quadratic")]
@@ -151,11 +154,11 @@ def throughput(args):
                     # each repeat pairs a step time with the GEMM limit measured just
                     # before it, so that slow drifts of a shared machine cancel
                     limits, times = [], []
-                    work = 2.0 * chains * n * 2 * n / 1e9
+                    work = 2.0 * chains * n * width / 1e9
                     for r in range(args.repeats):
-                        limits.append(gemm_rate(chains, n, 2 * n, dt, 10))
-                        # a step costs at least its product (5 of them on autograd)
-                        guess = work / limits[-1] * (1 if structure == "auto" else 5)
+                        limits.append(gemm_rate(chains, n, width, dt, 10))
+                        # a step costs at least its product (10 of them on autograd)
+                        guess = work / limits[-1] * (1 if structure == "auto" else 10)
                         times.append(step_time(region, chains, dname, steps, r, guess))
                     limits, times = np.array(limits), np.array(times)
                     ratio = float(np.median(work / times / limits))
