@@ -10,8 +10,9 @@ bracket ``[0.5, 1]``), ``cubic`` the rotated separable cubic
 (``separable_cubic_case(N)``), both at confidence 0.9999 with the default sampler.
 ``langevin:C`` times Langevin steps alone on the whitened dense linear benchmark
 with ``C`` chains (no polishing, no dither; the difference of runs with 5 and
-``5 + k`` steps after an untimed warm-up run, as in ``bench_throughput.py``) and
-reports steps/s.
+``5 + k`` steps after an untimed warm-up run, ``k`` chosen so that the timed steps
+take about twice a run's fixed part, as in ``bench_throughput.py``) and reports
+steps/s.
 
 Usage::
 
@@ -28,7 +29,7 @@ import sys
 import numpy as np
 
 STEPS_CHILD = r'''
-import json, sys, time
+import json, math, sys, time
 from roacert import LangevinSampler
 from roacert._region import Region, preconditioner
 from roacert.ground_truth import linear_quadratic_case
@@ -47,7 +48,9 @@ def run(k):
 
 run(1)
 fixed = run(5)
-k = max(10, min(400, int(4e10 / (chains * n * n))))
+# enough steps that the timed part is about twice the fixed part of a run
+rough = max(run(15) - fixed, 1e-6) / 10
+k = int(min(400, max(10, math.ceil(2.0 * fixed / rough))))
 print(json.dumps({"steps_per_s": k / max(run(5 + k) - fixed, 1e-9)}))
 '''
 
