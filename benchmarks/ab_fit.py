@@ -9,10 +9,10 @@ Cases: ``linear`` is the dense linear benchmark (``linear_quadratic_case(N)``,
 bracket ``[0.5, 1]``), ``cubic`` the rotated separable cubic
 (``separable_cubic_case(N)``), both at confidence 0.9999 with the default sampler.
 ``langevin:C`` times Langevin steps alone on the whitened dense linear benchmark
-with ``C`` chains (no polishing, no dither; the difference of runs with 5 and
-``5 + k`` steps after an untimed warm-up run, ``k`` chosen so that the timed steps
-take about twice a run's fixed part, as in ``bench_throughput.py``) and reports
-steps/s.
+with ``C`` chains, with the step timing of ``bench_throughput.py`` (no polishing,
+no dither; the difference of runs with 5 and ``5 + k`` steps after an untimed
+warm-up run, ``k`` such that the timed steps take about twice a run's fixed part),
+and reports steps/s.
 
 Usage::
 
@@ -28,30 +28,22 @@ import sys
 
 import numpy as np
 
+# the step timing of bench_throughput.py (same warm-up, same choice of the number of
+# timed steps), imported from this directory with the tree's roacert
 STEPS_CHILD = r'''
-import json, math, sys, time
-from roacert import LangevinSampler
+import json, sys
+sys.path.insert(0, sys.argv[5])
+import bench_throughput as bt
 from roacert._region import Region, preconditioner
 from roacert.ground_truth import linear_quadratic_case
 n, chains, dtype, seed = int(sys.argv[1]), int(sys.argv[2]), sys.argv[3], int(sys.argv[4])
 case = linear_quadratic_case(n, random_state=0)
 region = Region(case.system, case.V, 1.0, transform=preconditioner(case.V, n), dtype=dtype)
-
-
-def run(k):
-    s = LangevinSampler(n_chains=chains, n_steps=k, n_polish_steps=0, dither=0, dtype=dtype,
-                        chunk_size=chains, random_state=seed)
-    t0 = time.perf_counter()
-    s.sample(region)
-    return time.perf_counter() - t0
-
-
-run(1)
-fixed = run(5)
-# enough steps that the timed part is about twice the fixed part of a run
-rough = max(run(15) - fixed, 1e-6) / 10
-k = int(min(400, max(10, math.ceil(2.0 * fixed / rough))))
-print(json.dumps({"steps_per_s": k / max(run(5 + k) - fixed, 1e-9)}))
+# trees before Region.sphere run the (N, 2N) product
+width = n if getattr(region, "sphere", False) else 2 * n
+bt._langevin_only(chains, dtype, 1, 0).sample(region)
+guess = 2.0 * chains * n * width / 1e9 / bt.gemm_rate(chains, n, width, bt.DTYPES[dtype], 10)
+print(json.dumps({"steps_per_s": 1.0 / bt.step_time(region, chains, dtype, 10, seed, guess)}))
 '''
 
 CHILD = r'''
@@ -87,7 +79,8 @@ def main(argv=None):
     for rep in range(reps):
         for root in (roots if rep % 2 == 0 else roots[::-1]):
             env = dict(os.environ, PYTHONPATH=root, OMP_NUM_THREADS="2")
-            out = subprocess.run([sys.executable, "-c", child, str(n), arg, dtype, str(rep)],
+            out = subprocess.run([sys.executable, "-c", child, str(n), arg, dtype, str(rep),
+                                  os.path.dirname(os.path.abspath(__file__))],
                                  env=env, cwd=os.path.dirname(root), capture_output=True,
                                  text=True)
             if out.returncode:
