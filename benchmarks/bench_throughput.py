@@ -22,7 +22,14 @@ Prints, in one run on one machine:
    confidence) on real sampler output;
 5. the wall time of a full ``ROACertifier().fit`` on the dense linear benchmark with
    the bracket ``BisectionSearch(rho_low=0.5, rho_high=1.0)`` at 99.99% confidence;
-6. the peak RSS of a sampler run with ``N = --rss-dim`` and ``--rss-chains`` chains
+6. with ``--skip`` not naming ``breakdown``, where the wall time of one fused
+   linear-quadratic step goes: the product with ``Wy``, the Gaussian draw, the two
+   small batched slot products (next position, Gram scalars), the sampler's
+   bookkeeping of the best states (``record``) and the rest (per-chain scalar
+   arithmetic, Python), each the median over repeats of its total over the
+   Langevin phase divided by the steps; and the ratio the step would reach if
+   the product alone remained (its in-loop time against the limit);
+7. the peak RSS of a sampler run with ``N = --rss-dim`` and ``--rss-chains`` chains
    (fresh subprocess, ``ru_maxrss``).
 
 Per-step times are the difference between runs with ``5`` and ``5 + k`` Langevin
@@ -88,6 +95,12 @@ def gemm_rate(m, k, n, dtype, repeats):
     return 2.0 * m * k * n / np.min(times) / 1e9
 
 
+def per_width(region, n):
+    """Columns of the structured path's product: ``N`` with ``Wy`` on a sphere, ``2 N``
+    with ``[Py | Wy]`` otherwise."""
+    return n if region.sphere else 2 * n
+
+
 def _langevin_only(chains, dtype, n_steps, seed):
     """A sampler that runs ``n_steps`` Langevin steps and nothing else (no polish, no dither)."""
     return LangevinSampler(n_chains=chains, n_steps=n_steps, n_polish_steps=0, dither=0,
@@ -136,8 +149,7 @@ def throughput(args):
     for n in args.dims:
         case = linear_quadratic_case(n, random_state=0)
         T = preconditioner(case.V, n)
-        # the structured path's product: (N, N) with Wy on a sphere, (N, 2N) otherwise
-        width = n if Region(case.system, case.V, 1.0, transform=T).sphere else 2 * n
+        width = per_width(Region(case.system, case.V, 1.0, transform=T), n)
         for dname in args.dtypes:
             dt = DTYPES[dname]
             paths = [("auto", "linear-quadratic")]
@@ -169,6 +181,132 @@ def throughput(args):
                     print(f"{n:>5} {chains:>6} {dname:>7} {label:>16} {1 / t:>8.2f} "
                           f"{work / t:>8.1f} {limit:>7.1f} {ratio:>6.2f} {executed:>11.2f} "
                           f"{ratio * executed:>10.2f}", flush=True)
+    return rows
+
+
+class _PartTimer:
+    """Wall time of the parts of the fused linear-quadratic step (a benchmark's probe).
+
+    Inside the ``with`` block, ``roacert.sampling._fused`` sees a ``torch`` whose
+    ``mm`` and ``bmm`` are timed, ``GaussianNoise.draw`` is timed, and the sampler's
+    ``record`` callback and the whole fused phase are timed; everything is restored
+    on exit. ``parts`` holds the seconds per part and ``steps`` the steps run.
+    """
+
+    def __init__(self):
+        self.parts, self.steps = {}, 0
+
+    def _add(self, key, t0):
+        if torch.device(DEVICE).type == "cuda":
+            torch.cuda.synchronize()
+        self.parts[key] = self.parts.get(key, 0.0) + time.perf_counter() - t0
+
+    def _timed(self, key, fn):
+        def call(*a, **kw):
+            t0 = time.perf_counter()
+            out = fn(*a, **kw)
+            self._add(key, t0)
+            return out
+        return call
+
+    def __enter__(self):
+        import types
+
+        from roacert.sampling import _fused, _langevin, _noise
+        self._saved = (_fused.torch, _noise.GaussianNoise.draw,
+                       _langevin.linear_quadratic_langevin)
+        proxy = types.SimpleNamespace(**{k: getattr(torch, k) for k in dir(torch)
+                                         if not k.startswith("__")})
+        proxy.mm = self._timed("product", torch.mm)
+        proxy.bmm = self._timed("slot products", torch.bmm)
+        _fused.torch = proxy
+        _noise.GaussianNoise.draw = self._timed("noise", self._saved[1])
+        phase = self._saved[2]
+
+        def fused(region, y, n_steps, *, record, **kw):
+            t0 = time.perf_counter()
+            steps, stopped = phase(region, y, n_steps, record=self._timed("record", record),
+                                   **kw)
+            self._add("phase", t0)
+            self.steps += steps
+            return steps, stopped
+
+        _langevin.linear_quadratic_langevin = fused
+        return self
+
+    def __exit__(self, *exc):
+        from roacert.sampling import _fused, _langevin, _noise
+        _fused.torch, _noise.GaussianNoise.draw, _langevin.linear_quadratic_langevin = \
+            self._saved
+
+
+def draw_time(chains, n, dtype, repeats):
+    """Fastest of ``repeats`` Gaussian draws of one step, as the sampler makes them.
+
+    The noise is drawn in float32 and cast into a float64 chain state.
+    """
+    from roacert.sampling._noise import GaussianNoise
+    gen = torch.Generator(device=DEVICE).manual_seed(0)
+    noise = GaussianNoise(gen, chains, n, dtype=torch.float32, device=DEVICE)
+    out = torch.empty(chains, n, dtype=dtype, device=DEVICE)
+    noise.draw(out=out)
+    times = []
+    for _ in range(repeats):
+        _sync()
+        t0 = time.perf_counter()
+        noise.draw(out=out)
+        _sync()
+        times.append(time.perf_counter() - t0)
+    return min(times)
+
+
+BREAKDOWN_PARTS = ("product", "noise", "slot products", "record")
+
+
+def breakdown(args):
+    print(f"\n## Where a fused linear-quadratic step's time goes ({load()})")
+    print("ms per step (median of the repeats); 'rest' is the phase minus the parts "
+          "(per-chain scalars, Python); 'product only' is the ratio the step would "
+          "reach with nothing but its product (in-loop time) against the limit; 'draw "
+          "bound' the ratio with a product at the limit plus the Gaussian draw alone "
+          "(GaussianNoise, outside the loop) and nothing else, an upper bound for any "
+          "schedule of a step that must draw chains x N normals")
+    print(f"{'N':>5} {'chains':>6} {'dtype':>7} {'step':>7} "
+          + " ".join(f"{p:>13}" for p in BREAKDOWN_PARTS)
+          + f" {'rest':>6} {'limit':>6} {'ratio':>6} {'product only':>12} {'draw bound':>10}")
+    rows = []
+    for n in args.dims:
+        case = linear_quadratic_case(n, random_state=0)
+        T = preconditioner(case.V, n)
+        for dname in args.dtypes:
+            dt = DTYPES[dname]
+            region = Region(case.system, case.V, 1.0, transform=T, dtype=dt, device=DEVICE)
+            for chains in args.chains:
+                steps = max(10, min(5 * args.steps, int(5 * args.steps * (500 / n) ** 2)))
+                _langevin_only(chains, dname, 1, 0).sample(region)
+                width = per_width(region, n)
+                work = 2.0 * chains * n * width / 1e9
+                per = {k: [] for k in BREAKDOWN_PARTS + ("step", "rest", "limit", "draw")}
+                for r in range(args.repeats):
+                    per["limit"].append(gemm_rate(chains, n, width, dt, 10))
+                    per["draw"].append(draw_time(chains, n, dt, 10))
+                    with _PartTimer() as timer:
+                        _langevin_only(chains, dname, steps, r).sample(region)
+                    step = timer.parts["phase"] / timer.steps
+                    per["step"].append(step)
+                    for k in BREAKDOWN_PARTS:
+                        per[k].append(timer.parts.get(k, 0.0) / timer.steps)
+                    per["rest"].append(step - sum(per[k][-1] for k in BREAKDOWN_PARTS))
+                med = {k: float(np.median(v)) for k, v in per.items()}
+                ratio = float(np.median(work / np.array(per["step"]) / np.array(per["limit"])))
+                limit = np.array(per["limit"])
+                alone = float(np.median(work / np.array(per["product"]) / limit))
+                bound = float(np.median(work / (work / limit + np.array(per["draw"])) / limit))
+                rows.append((n, chains, dname, med, ratio, alone, bound))
+                print(f"{n:>5} {chains:>6} {dname:>7} {1e3 * med['step']:>7.2f} "
+                      + " ".join(f"{1e3 * med[k]:>13.2f}" for k in BREAKDOWN_PARTS)
+                      + f" {1e3 * med['rest']:>6.2f} {med['limit']:>6.1f} {ratio:>6.2f} "
+                      f"{alone:>12.2f} {bound:>10.2f}", flush=True)
     return rows
 
 
@@ -270,7 +408,7 @@ def main(argv=None):
     ap.add_argument("--device", default="cpu",
                     help='torch device of every section but rss, e.g. "cuda"')
     ap.add_argument("--skip", nargs="*", default=[],
-                    choices=["throughput", "tail", "fit", "rss"])
+                    choices=["throughput", "breakdown", "tail", "fit", "rss"])
     args = ap.parse_args(argv)
     global DEVICE
     DEVICE = args.device
@@ -287,6 +425,8 @@ def main(argv=None):
         print(f"GEMM 2048^3 {dname}: {gemm_rate(2048, 2048, 2048, dt, args.repeats):.1f} GFLOP/s")
     if "throughput" not in args.skip:
         throughput(args)
+    if "breakdown" not in args.skip:
+        breakdown(args)
     if "tail" not in args.skip:
         tail_fit(args)
     if "fit" not in args.skip and args.fit_dims:
