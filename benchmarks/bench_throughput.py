@@ -27,8 +27,10 @@ Prints, in one run on one machine:
    small batched slot products (next position, Gram scalars), the sampler's
    bookkeeping of the best states (``record``) and the rest (per-chain scalar
    arithmetic, Python), each the median over repeats of its total over the
-   Langevin phase divided by the steps; and the ratio the step would reach if
-   the product alone remained (its in-loop time against the limit);
+   Langevin phase divided by the steps; the ratio the step would reach if
+   the product alone remained (its in-loop time against the limit); and the
+   "draw bound", the ratio of a step made of nothing but its product at the
+   limit followed by its Gaussian draw at the draw's best speed;
 7. the peak RSS of a sampler run with ``N = --rss-dim`` and ``--rss-chains`` chains
    (fresh subprocess, ``ru_maxrss``).
 
@@ -268,9 +270,9 @@ def breakdown(args):
     print("ms per step (median of the repeats); 'rest' is the phase minus the parts "
           "(per-chain scalars, Python); 'product only' is the ratio the step would "
           "reach with nothing but its product (in-loop time) against the limit; 'draw "
-          "bound' the ratio with a product at the limit plus the Gaussian draw alone "
-          "(GaussianNoise, outside the loop) and nothing else, an upper bound for any "
-          "schedule of a step that must draw chains x N normals")
+          "bound' the ratio of a step that ran only its product, at the limit, and "
+          "then its Gaussian draw, at the draw's own best speed (fastest of 10 outside "
+          "the loop)")
     print(f"{'N':>5} {'chains':>6} {'dtype':>7} {'step':>7} "
           + " ".join(f"{p:>13}" for p in BREAKDOWN_PARTS)
           + f" {'rest':>6} {'limit':>6} {'ratio':>6} {'product only':>12} {'draw bound':>10}")
