@@ -45,7 +45,8 @@ Usage::
     python benchmarks/bench_throughput.py                      # everything (long)
     python benchmarks/bench_throughput.py --dims 100 500 --chains 1024 --fit-dims 500
     OMP_NUM_THREADS=1 python benchmarks/bench_throughput.py --threads 1 ...
-    # on a GPU machine (issue: N in {500, 2000, 5000}), after pytest tests/test_cuda.py
+    # on a GPU machine (issue: N in {500, 2000, 5000}), after pytest tests/test_cuda.py;
+    # benchmarks/gpu_check.sh runs both, each part under a time limit
     python benchmarks/bench_throughput.py --device cuda --dims 500 2000 5000 \
         --autograd-dims 500 --fit-dims 500 2000 5000 --fit-dtypes float64 float32 --skip rss
 """
