@@ -193,7 +193,9 @@ class _PartTimer:
     Inside the ``with`` block, ``roacert.sampling._fused`` sees a ``torch`` whose
     ``mm`` and ``bmm`` are timed, ``GaussianNoise.draw`` is timed, and the sampler's
     ``record`` callback and the whole fused phase are timed; everything is restored
-    on exit. ``parts`` holds the seconds per part and ``steps`` the steps run.
+    on exit. ``parts`` holds the seconds per part and ``steps`` the steps run. On
+    CUDA every timed part ends with a synchronisation, so the parts add up to a
+    serialised step.
     """
 
     def __init__(self):
@@ -246,7 +248,8 @@ class _PartTimer:
 def draw_time(chains, n, dtype, repeats):
     """Fastest of ``repeats`` Gaussian draws of one step, as the sampler makes them.
 
-    The noise is drawn in float32 and cast into a float64 chain state.
+    The noise is drawn in float32 into a state of the chains' dtype (cast for
+    float64).
     """
     from roacert.sampling._noise import GaussianNoise
     gen = torch.Generator(device=DEVICE).manual_seed(0)
@@ -301,8 +304,8 @@ def breakdown(args):
                         per[k].append(timer.parts.get(k, 0.0) / timer.steps)
                     per["rest"].append(step - sum(per[k][-1] for k in BREAKDOWN_PARTS))
                 med = {k: float(np.median(v)) for k, v in per.items()}
-                ratio = float(np.median(work / np.array(per["step"]) / np.array(per["limit"])))
                 limit = np.array(per["limit"])
+                ratio = float(np.median(work / np.array(per["step"]) / limit))
                 alone = float(np.median(work / np.array(per["product"]) / limit))
                 bound = float(np.median(work / (work / limit + np.array(per["draw"])) / limit))
                 rows.append((n, chains, dname, med, ratio, alone, bound))

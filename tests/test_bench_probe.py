@@ -5,6 +5,7 @@ attributes; these tests make sure it sees every step, that its parts fit inside
 the phase it times, and that it leaves the package as it found it.
 """
 
+import argparse
 import importlib.util
 from pathlib import Path
 
@@ -53,8 +54,8 @@ def test_part_timer_restores_the_package_when_the_run_fails(bench):
 
 
 def test_breakdown_prints_a_row_per_configuration(bench, capsys):
-    args = bench.main.__globals__["argparse"].Namespace(
-        dims=[10], dtypes=["float64", "float32"], chains=[32], steps=2, repeats=1)
+    args = argparse.Namespace(dims=[10], dtypes=["float64", "float32"], chains=[32],
+                              steps=2, repeats=1)
     rows = bench.breakdown(args)
     assert [(r[0], r[1], r[2]) for r in rows] == [(10, 32, "float64"), (10, 32, "float32")]
     out = capsys.readouterr().out
