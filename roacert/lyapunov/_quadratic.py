@@ -3,11 +3,16 @@
 from __future__ import annotations
 
 import numpy as np
-from scipy.linalg import solve_continuous_lyapunov
+import scipy.linalg
 
 from roacert.exceptions import NotPositiveDefiniteError, SystemShapeError
+from roacert.lyapunov._lyapunov_equation import schur_eigenvalues, solve_continuous_lyapunov
 from roacert.systems._base import _TensorCache
-from roacert.systems._checks import check_equilibrium, check_hurwitz, jacobian_at_origin
+from roacert.systems._checks import (
+    check_equilibrium,
+    check_hurwitz_eigenvalues,
+    jacobian_at_origin,
+)
 
 __all__ = ["QuadraticLyapunov"]
 
@@ -134,11 +139,13 @@ class QuadraticLyapunov:
         """
         check_equilibrium(system)
         A = jacobian_at_origin(system)
-        check_hurwitz(A)
+        # one real Schur form of A^T gives the eigenvalues (the Hurwitz check) and
+        # the Bartels-Stewart solve of A^T P + P A = -Q
+        T, U = scipy.linalg.schur(A.T, output="real")
+        check_hurwitz_eigenvalues(schur_eigenvalues(T))
         n = A.shape[0]
         Q = np.eye(n) if Q is None else _check_spd(Q, name="Q")
         if Q.shape != (n, n):
             raise SystemShapeError(f"Q must have shape ({n}, {n}), got {Q.shape}.")
-        # solve_continuous_lyapunov(a, q) solves a X + X a^H = q.
-        P = solve_continuous_lyapunov(A.T, -Q)
+        P = solve_continuous_lyapunov(A.T, -Q, schur=(T, U))
         return cls(0.5 * (P + P.T))

@@ -109,7 +109,15 @@ def check_hurwitz(A):
     A = np.asarray(A, dtype=np.float64)
     if A.ndim != 2 or A.shape[0] != A.shape[1]:
         raise SystemShapeError(f"A must be a square matrix, got shape {A.shape}.")
-    eigvals = np.linalg.eigvals(A)
+    return check_hurwitz_eigenvalues(np.linalg.eigvals(A))
+
+
+def check_hurwitz_eigenvalues(eigvals):
+    """:func:`check_hurwitz` on eigenvalues already known (e.g. from a Schur form).
+
+    Returns ``eigvals``; raises :class:`NotLocallyStableError` as
+    :func:`check_hurwitz` does.
+    """
     worst = eigvals[np.argmax(eigvals.real)]
     if not np.isfinite(worst) or worst.real >= 0:
         raise NotLocallyStableError(

@@ -7,7 +7,6 @@ from sklearn.utils import check_random_state
 
 from roacert.exceptions import SystemShapeError
 from roacert.systems._base import _TensorCache
-from roacert.systems._checks import check_hurwitz
 
 __all__ = ["LinearSystem"]
 
@@ -123,6 +122,7 @@ class LinearSystem:
         signs = np.sign(np.diag(R))
         signs[signs == 0] = 1.0
         U = U * signs
+        # M is similar to the triangular -D + N: its eigenvalues are -d, all negative
+        # (an eigenvalue computation here cost seconds at n = 2000 and proved nothing)
         M = U @ (np.diag(-d) + N) @ U.T
-        check_hurwitz(M)
         return cls(M)

@@ -1,0 +1,73 @@
+"""Lyapunov solve and dense-case construction: roacert's recursive solver against scipy's.
+
+Prints, for each ``n``, the wall time of ``A^T P + P A = -Q`` solved by
+:func:`scipy.linalg.solve_continuous_lyapunov` and by roacert's
+:func:`roacert.lyapunov._lyapunov_equation.solve_continuous_lyapunov` (the same
+Bartels-Stewart method with a recursive blocked triangular stage), alternated
+in one run, with the median of the paired ratios, both relative residuals and
+the relative difference of the two solutions; then the wall time of
+:func:`roacert.ground_truth.linear_quadratic_case` (system, candidate from the
+linearization, exact answer), which the scalability and throughput benchmarks
+build for every dimension.
+
+Usage::
+
+    python benchmarks/bench_lyapunov.py                    # n = 500 1000 2000
+    python benchmarks/bench_lyapunov.py --dims 1000 --repeats 5
+"""
+
+import argparse
+import os
+import time
+
+import numpy as np
+import scipy.linalg
+
+from roacert.ground_truth import linear_quadratic_case
+from roacert.lyapunov._lyapunov_equation import solve_continuous_lyapunov
+from roacert.systems import LinearSystem
+
+
+def _timed(fn, *args, **kwargs):
+    t0 = time.perf_counter()
+    out = fn(*args, **kwargs)
+    return out, time.perf_counter() - t0
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--dims", type=int, nargs="+", default=[500, 1000, 2000])
+    ap.add_argument("--repeats", type=int, default=3)
+    args = ap.parse_args(argv)
+    print(f"# roacert bench_lyapunov | cpus {os.cpu_count()} | load "
+          + " ".join(f"{x:.2f}" for x in os.getloadavg()))
+    print(f"{'n':>5} {'scipy_s':>8} {'roacert_s':>9} {'speed-up':>8} {'res_scipy':>9} "
+          f"{'res_roacert':>11} {'rel_diff':>8} {'case_s':>7}")
+    for n in args.dims:
+        M = LinearSystem.random_dense(n, random_state=0).M
+        B = np.random.default_rng(0).standard_normal((n, n))
+        Q = B @ B.T / n + 0.1 * np.eye(n)
+        t_sp, t_rc, ratios = [], [], []
+        for r in range(args.repeats):
+            # alternate the order so that a drift of the machine cancels in the pairs
+            order = ("scipy", "roacert") if r % 2 == 0 else ("roacert", "scipy")
+            for which in order:
+                if which == "scipy":
+                    X0, t = _timed(scipy.linalg.solve_continuous_lyapunov, M.T, -Q)
+                    t_sp.append(t)
+                else:
+                    X1, t = _timed(solve_continuous_lyapunov, M.T, -Q)
+                    t_rc.append(t)
+            ratios.append(t_sp[-1] / t_rc[-1])
+        scale = np.linalg.norm(Q)
+        res0 = np.linalg.norm(M.T @ X0 + X0 @ M + Q) / scale
+        res1 = np.linalg.norm(M.T @ X1 + X1 @ M + Q) / scale
+        diff = np.linalg.norm(X1 - X0) / np.linalg.norm(X0)
+        _, t_case = _timed(linear_quadratic_case, n, random_state=0)
+        print(f"{n:>5} {np.median(t_sp):>8.2f} {np.median(t_rc):>9.2f} "
+              f"{np.median(ratios):>7.1f}x {res0:>9.1e} {res1:>11.1e} {diff:>8.1e} "
+              f"{t_case:>7.2f}", flush=True)
+
+
+if __name__ == "__main__":
+    main()
