@@ -14,6 +14,7 @@ Usage::
 
     python benchmarks/bench_lyapunov.py                    # n = 500 1000 2000
     python benchmarks/bench_lyapunov.py --dims 1000 --repeats 5
+    python benchmarks/bench_lyapunov.py --dims 5000 --repeats 1   # roacert only above 2000
 """
 
 import argparse
@@ -38,6 +39,9 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--dims", type=int, nargs="+", default=[500, 1000, 2000])
     ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--scipy-max", type=int, default=2000,
+                    help="largest n at which scipy's solver runs too (its triangular "
+                         "stage takes minutes beyond)")
     args = ap.parse_args(argv)
     print(f"# roacert bench_lyapunov | cpus {os.cpu_count()} | load "
           + " ".join(f"{x:.2f}" for x in os.getloadavg()))
@@ -48,9 +52,12 @@ def main(argv=None):
         B = np.random.default_rng(0).standard_normal((n, n))
         Q = B @ B.T / n + 0.1 * np.eye(n)
         t_sp, t_rc, ratios = [], [], []
+        with_scipy = n <= args.scipy_max
         for r in range(args.repeats):
             # alternate the order so that a drift of the machine cancels in the pairs
             order = ("scipy", "roacert") if r % 2 == 0 else ("roacert", "scipy")
+            if not with_scipy:
+                order = ("roacert",)
             for which in order:
                 if which == "scipy":
                     X0, t = _timed(scipy.linalg.solve_continuous_lyapunov, M.T, -Q)
@@ -58,15 +65,20 @@ def main(argv=None):
                 else:
                     X1, t = _timed(solve_continuous_lyapunov, M.T, -Q)
                     t_rc.append(t)
-            ratios.append(t_sp[-1] / t_rc[-1])
+            if with_scipy:
+                ratios.append(t_sp[-1] / t_rc[-1])
         scale = np.linalg.norm(Q)
-        res0 = np.linalg.norm(M.T @ X0 + X0 @ M + Q) / scale
         res1 = np.linalg.norm(M.T @ X1 + X1 @ M + Q) / scale
-        diff = np.linalg.norm(X1 - X0) / np.linalg.norm(X0)
         _, t_case = _timed(linear_quadratic_case, n, random_state=0)
-        print(f"{n:>5} {np.median(t_sp):>8.2f} {np.median(t_rc):>9.2f} "
-              f"{np.median(ratios):>7.1f}x {res0:>9.1e} {res1:>11.1e} {diff:>8.1e} "
-              f"{t_case:>7.2f}", flush=True)
+        if with_scipy:
+            res0 = np.linalg.norm(M.T @ X0 + X0 @ M + Q) / scale
+            diff = np.linalg.norm(X1 - X0) / np.linalg.norm(X0)
+            cols = (f"{np.median(t_sp):>8.2f} {np.median(t_rc):>9.2f} "
+                    f"{np.median(ratios):>7.1f}x {res0:>9.1e}")
+        else:
+            diff = np.nan
+            cols = f"{'-':>8} {np.median(t_rc):>9.2f} {'-':>8} {'-':>9}"
+        print(f"{n:>5} {cols} {res1:>11.1e} {diff:>8.1e} {t_case:>7.2f}", flush=True)
 
 
 if __name__ == "__main__":

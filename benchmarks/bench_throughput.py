@@ -52,6 +52,7 @@ Usage::
 """
 
 import argparse
+import functools
 import os
 import platform
 import subprocess
@@ -96,6 +97,13 @@ def gemm_rate(m, k, n, dtype, repeats):
         times.append(time.perf_counter() - t0)
     # the peak: interference on a shared machine only ever slows a product down
     return 2.0 * m * k * n / np.min(times) / 1e9
+
+
+@functools.lru_cache(maxsize=None)
+def dense_case(n):
+    """``linear_quadratic_case(n, random_state=0)``, built once per process (seconds at
+    large ``N``: every section of a run uses the same case)."""
+    return linear_quadratic_case(n, random_state=0)
 
 
 def per_width(region, n):
@@ -150,7 +158,7 @@ def throughput(args):
           f"{'limit':>7} {'ratio':>6} {'exec/useful':>11} {'exec ratio':>10}")
     rows = []
     for n in args.dims:
-        case = linear_quadratic_case(n, random_state=0)
+        case = dense_case(n)
         T = preconditioner(case.V, n)
         width = per_width(Region(case.system, case.V, 1.0, transform=T), n)
         for dname in args.dtypes:
@@ -282,7 +290,7 @@ def breakdown(args):
           + f" {'rest':>6} {'limit':>6} {'ratio':>6} {'product only':>12} {'draw bound':>10}")
     rows = []
     for n in args.dims:
-        case = linear_quadratic_case(n, random_state=0)
+        case = dense_case(n)
         T = preconditioner(case.V, n)
         for dname in args.dtypes:
             dt = DTYPES[dname]
@@ -319,7 +327,7 @@ def breakdown(args):
 def tail_fit(args):
     print(f"\n## Tail fit per level (confidence {args.confidence}, {load()})")
     n = 500 if 500 in args.fit_dims else args.fit_dims[0]
-    case = linear_quadratic_case(n, random_state=0)
+    case = dense_case(n)
     region = Region(case.system, case.V, 1.0, transform=preconditioner(case.V, n),
                     device=DEVICE)
     values = LangevinSampler(n_chains=1024, device=DEVICE, random_state=0).sample(region).values
@@ -340,7 +348,7 @@ def full_fit(args):
     print(f"{'N':>5} {'dtype':>7} {'rep':>3} {'fit_s':>8} {'rho':>5} {'bound':>13} "
           f"{'exact':>13} {'excess':>9} {'valid':>5} {'levels':>6} load")
     for n in args.fit_dims:
-        case = linear_quadratic_case(n, random_state=0)
+        case = dense_case(n)
         for dname in args.fit_dtypes:
             walls = []
             for r in range(args.fit_repeats):
