@@ -62,8 +62,8 @@ def test_split_never_cuts_a_two_by_two_block():
     assert le._split(T2) == 2
 
 
-def test_singular_equation_raises():
-    n = 2 * le._BASE + 10
+@pytest.mark.parametrize("n", [11, 2 * le._BASE + 10])
+def test_singular_equation_raises(n):
     d = np.linspace(-1.0, 1.0, n)  # holds both 1 and -1: lambda_i + lambda_j = 0
     U, _ = np.linalg.qr(np.random.default_rng(0).standard_normal((n, n)))
     with pytest.raises(np.linalg.LinAlgError, match="singular"):
