@@ -402,13 +402,13 @@ class ROACertifier(BaseEstimator):
         return sizes if len(sizes) > 1 else None
 
     def _certify(self, system, V, rho, steps, geometry, seed, stage, warm=None):
-        """One level: ``(LevelResult, chain states)``; ``warm`` is ``(states, rho)``."""
+        """One level: ``(LevelResult, chain states)``; ``warm`` is ``(states, rho)``.
+
+        ``geometry`` is the level-independent :class:`Region` of :meth:`_prepare`.
+        """
         sampler, blocks, tail_proto, _ = steps
         t0 = time.perf_counter()
-        transform, directions = geometry
-        region = Region(system, V, rho, kind=self.region, transform=transform,
-                        dtype=_dtype_of(sampler), device=_device_of(sampler),
-                        directions=directions)
+        region = geometry.at_level(rho)
         confidence = tail_proto.get_params()["confidence"]
         common = dict(rho=float(rho), confidence=confidence, region=self.region,
                       seed=int(seed), stage=stage)
@@ -505,15 +505,24 @@ class ROACertifier(BaseEstimator):
                            maxima=np.asarray(maxima, dtype=float).copy(), **common)
 
     def _prepare(self, system, V):
-        """Steps, dimension and the level-independent geometry (whitening, seed rays)."""
+        """Steps, dimension and the level-independent geometry.
+
+        The geometry is a :class:`Region` (whitening, seed rays, the whitened
+        forms of the structured paths) that every level copies with
+        :meth:`Region.at_level`: its matrices cost seconds at ``N`` in the
+        thousands and do not depend on the level.
+        """
         steps = self._build_steps()
-        dim, A = self._check_problem(system, V, _dtype_of(steps[0]), _device_of(steps[0]))
+        dtype, device = _dtype_of(steps[0]), _device_of(steps[0])
+        dim, A = self._check_problem(system, V, dtype, device)
         H = _hessian_at_origin(V, dim)
         transform = (preconditioner(V, dim, hessian=H)
                      if getattr(steps[0], "precondition", True) else None)
         directions = (linearization_directions(A, H, transform)
                       if getattr(steps[0], "linearization_starts", 0) else None)
-        return steps, dim, (transform, directions)
+        geometry = Region(system, V, 1.0, kind=self.region, transform=transform, dtype=dtype,
+                          device=device, directions=directions)
+        return steps, dim, geometry
 
     def certify_level(self, system, V, rho, random_state=None):
         """Certify one fixed level, without search.

@@ -47,6 +47,7 @@ first crossing of ``V = rho`` bounds the region. Along each start ray the value 
 
 from __future__ import annotations
 
+import copy
 import math
 
 import numpy as np
@@ -272,6 +273,31 @@ class Region:
 
     def _tensor(self, a):
         return torch.tensor(np.array(a, dtype=float), dtype=self.dtype, device=self.device)
+
+    def at_level(self, rho):
+        """The same region at level ``rho``.
+
+        A shallow copy: the level-independent state (whitening, the whitened
+        forms and their tensors, the seed directions) is shared, read-only, and
+        the level's own state (its float64 reference, the seed values at the
+        level, the count of non-star rays) starts afresh. Equal to
+        ``Region(system, V, rho, ...)`` with the same arguments, without
+        recomputing the ``N x N`` products of the structured paths.
+
+        Parameters
+        ----------
+        rho : float
+
+        Returns
+        -------
+        Region
+        """
+        out = copy.copy(self)
+        out.rho = float(rho)
+        out.n_non_star_rays = 0
+        out._reference = None
+        out._seed_values = None
+        return out
 
     def reference(self):
         """The same region in float64 with autograd evaluation (the exact re-check)."""

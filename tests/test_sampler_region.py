@@ -8,7 +8,7 @@ from sklearn.base import clone
 from roacert import LangevinSampler
 from roacert._region import Region, preconditioner
 from roacert.exceptions import UnboundedLevelSetError
-from roacert.ground_truth import linear_quadratic_case
+from roacert.ground_truth import linear_quadratic_case, separable_cubic_case
 from roacert.lyapunov import QuadraticLyapunov
 from roacert.systems import ODESystem
 
@@ -102,3 +102,29 @@ def test_retract_and_project():
     q, grad, v, nrm = reg.evaluate(yr)
     d = reg.project(torch.randn(16, 4, generator=g, dtype=torch.float64), v, nrm)
     np.testing.assert_allclose((d * nrm).sum(dim=1).numpy(), 0.0, atol=1e-12)
+
+
+@pytest.mark.parametrize("structure, cubic", [("auto", False), ("auto", True), ("none", False)])
+def test_region_at_level_equals_a_fresh_region_and_shares_its_forms(structure, cubic):
+    case = separable_cubic_case(6, random_state=0) if cubic else \
+        linear_quadratic_case(6, random_state=0)
+    T = preconditioner(case.V, 6)
+    base = Region(case.system, case.V, 1.0, transform=T, structure=structure)
+    rho = 0.37
+    fresh = Region(case.system, case.V, rho, transform=T, structure=structure)
+    level = base.at_level(rho)
+    assert level.rho == rho and base.rho == 1.0 and level.path == fresh.path
+    y = fresh.starts(32, torch.Generator().manual_seed(0)) * 1.3
+    for a, b in zip(level.retract_evaluate(y), fresh.retract_evaluate(y), strict=True):
+        torch.testing.assert_close(a, b, rtol=0, atol=0)
+    # the level's own state is its own: the seed values at its level, its reference
+    q_base = base.seed_values()[1]
+    torch.testing.assert_close(level.seed_values()[1], fresh.seed_values()[1], rtol=0, atol=0)
+    if cubic:  # the cubic's decay ratio at the crossing depends on the level
+        assert not torch.equal(level.seed_values()[1], q_base)
+    assert level.reference().rho == rho and base.reference().rho == 1.0
+    # the level-independent forms are shared, not recomputed
+    shared = [name for name in ("T", "_PW", "_Py", "_TP") if hasattr(base, name)]
+    assert len(shared) >= (1 if structure == "none" else 2)
+    for name in shared:
+        assert getattr(level, name) is getattr(base, name)
