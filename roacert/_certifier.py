@@ -401,7 +401,7 @@ class ROACertifier(BaseEstimator):
                         if round(n * fr) >= _MIN_LOOK_BLOCKS * int(block)} | {int(n)})
         return sizes if len(sizes) > 1 else None
 
-    def _certify(self, system, V, rho, steps, geometry, seed, stage, warm=None):
+    def _certify(self, rho, steps, geometry, seed, stage, warm=None):
         """One level: ``(LevelResult, chain states)``; ``warm`` is ``(states, rho)``.
 
         ``geometry`` is the level-independent :class:`Region` of :meth:`_prepare`.
@@ -546,7 +546,7 @@ class ROACertifier(BaseEstimator):
         steps, _, geometry = self._prepare(system, V)
         rs = self.random_state if random_state is None else random_state
         seed = check_random_state(rs).randint(np.iinfo(np.int32).max)
-        return self._certify(system, V, rho, steps, geometry, seed, "single")[0]
+        return self._certify(rho, steps, geometry, seed, "single")[0]
 
     # ------------------------------------------------------------------ search
     def fit(self, system, V):
@@ -581,7 +581,7 @@ class ROACertifier(BaseEstimator):
             # the confirmation run always starts fresh: its chains must not depend on
             # the data that chose the level
             use_warm = self.warm_start and stage != "confirm" and warm["states"] is not None
-            res, states = self._certify(system, V, rho, steps, geometry, seed, stage,
+            res, states = self._certify(rho, steps, geometry, seed, stage,
                                         warm=(warm["states"], warm["rho"]) if use_warm
                                         else None)
             if stage != "confirm" and len(states):

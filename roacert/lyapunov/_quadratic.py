@@ -147,5 +147,5 @@ class QuadraticLyapunov:
         Q = np.eye(n) if Q is None else _check_spd(Q, name="Q")
         if Q.shape != (n, n):
             raise SystemShapeError(f"Q must have shape ({n}, {n}), got {Q.shape}.")
-        P = solve_continuous_lyapunov(A.T, -Q, schur=(T, U))
-        return cls(0.5 * (P + P.T))
+        # the solution comes back exactly symmetric
+        return cls(solve_continuous_lyapunov(A.T, -Q, schur=(T, U)))
