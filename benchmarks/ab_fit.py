@@ -12,13 +12,16 @@ bracket ``[0.5, 1]``), ``cubic`` the rotated separable cubic
 with ``C`` chains, with the step timing of ``bench_throughput.py`` (no polishing,
 no dither; the difference of runs with 5 and ``5 + k`` steps after an untimed
 warm-up run, ``k`` such that the timed steps take about twice a run's fixed part),
-and reports steps/s.
+and reports steps/s. ``setup:linear`` and ``setup:cubic`` time the fit's set-up
+alone (``ROACertifier._prepare``: the checks at the origin, the whitening, the seed
+directions and the level-independent region), the case being built untimed.
 
 Usage::
 
     git worktree add /tmp/roacert-old <commit>
     python benchmarks/ab_fit.py /tmp/roacert-old . 500 linear float64 4
     python benchmarks/ab_fit.py /tmp/roacert-old . 500 langevin:4096 float32 3
+    python benchmarks/ab_fit.py /tmp/roacert-old . 2000 setup:linear float64 3
 """
 
 import json
@@ -66,6 +69,19 @@ bound = cert.certificate_.upper_bound if cert.certificate_ is not None else floa
 print(json.dumps({"wall": wall, "rho": cert.certified_rho_, "bound": bound}))
 '''
 
+SETUP_CHILD = r'''
+import json, sys, time
+from roacert import ROACertifier, LangevinSampler
+from roacert.ground_truth import linear_quadratic_case, separable_cubic_case
+n, family, dtype = int(sys.argv[1]), sys.argv[2], sys.argv[3]
+make = linear_quadratic_case if family == "linear" else separable_cubic_case
+case = make(n, random_state=0)
+cert = ROACertifier(sampler=LangevinSampler(dtype=dtype), random_state=0)
+t0 = time.perf_counter()
+cert._prepare(case.system, case.V)
+print(json.dumps({"wall": time.perf_counter() - t0, "rho": float("nan"), "bound": float("nan")}))
+'''
+
 
 def main(argv=None):
     argv = sys.argv[1:] if argv is None else argv
@@ -74,7 +90,12 @@ def main(argv=None):
     roots = [os.path.abspath(argv[0]), os.path.abspath(argv[1])]
     n, family, dtype, reps = int(argv[2]), argv[3], argv[4], int(argv[5])
     steps = family.startswith("langevin:")
-    child, arg = (STEPS_CHILD, family.split(":")[1]) if steps else (CHILD, family)
+    if steps:
+        child, arg = STEPS_CHILD, family.split(":")[1]
+    elif family.startswith("setup:"):
+        child, arg = SETUP_CHILD, family.split(":")[1]
+    else:
+        child, arg = CHILD, family
     walls = {r: [] for r in roots}
     for rep in range(reps):
         for root in (roots if rep % 2 == 0 else roots[::-1]):

@@ -37,7 +37,11 @@ from roacert.sampling import LangevinSampler
 from roacert.sampling._evidence import coverage_evidence
 from roacert.sampling._langevin import merge_samples
 from roacert.search import BisectionSearch
-from roacert.systems._checks import check_hurwitz, jacobian_at_origin
+from roacert.systems._checks import (
+    check_hurwitz,
+    jacobian_at_origin,
+    lyapunov_proves_hurwitz,
+)
 from roacert.tail import BlockMaxima, GEVTailEstimator
 
 __all__ = ["ROACertifier", "LevelResult", "STATUSES"]
@@ -377,10 +381,7 @@ class ROACertifier(BaseEstimator):
             raise NotPositiveDefiniteError(
                 f"V(x) = {vp.min():.3g} <= 0 at x = {bad} != 0: a Lyapunov candidate must be "
                 "positive away from the origin.")
-        # an unstable or marginal linearization leaves nothing to certify
-        A = jacobian_at_origin(system)
-        check_hurwitz(A)
-        return dim, A
+        return dim, jacobian_at_origin(system)
 
     # ------------------------------------------------------------------ one level
     def _look_sizes(self, sampler, dim, blocks=None):
@@ -516,6 +517,11 @@ class ROACertifier(BaseEstimator):
         dtype, device = _dtype_of(steps[0]), _device_of(steps[0])
         dim, A = self._check_problem(system, V, dtype, device)
         H = _hessian_at_origin(V, dim)
+        # an unstable or marginal linearization leaves nothing to certify; V's
+        # Hessian usually proves stability by Lyapunov's inequality at a tenth of
+        # the cost of the eigenvalues (seconds at N in the thousands)
+        if H is None or not lyapunov_proves_hurwitz(A, 0.5 * H):
+            check_hurwitz(A)
         transform = (preconditioner(V, dim, hessian=H)
                      if getattr(steps[0], "precondition", True) else None)
         directions = (linearization_directions(A, H, transform)

@@ -146,7 +146,11 @@ def preconditioner(V, dim, hessian="compute"):
         L = np.linalg.cholesky(P)
     except np.linalg.LinAlgError:
         return np.eye(dim)
-    return np.linalg.inv(L).T
+    # L^{-T} by triangular inversion (a third of the flops of a general inverse)
+    inv, info = scipy.linalg.lapack.dtrtri(L, lower=1)
+    if info != 0:
+        return np.eye(dim)
+    return np.ascontiguousarray(np.tril(inv).T)
 
 
 def linearization_directions(A, H=None, transform=None):
@@ -178,14 +182,19 @@ def linearization_directions(A, H=None, transform=None):
     dim = A.shape[0]
     T = np.eye(dim) if transform is None else np.asarray(transform, dtype=float)
     P = np.eye(dim) if H is None else 0.5 * (np.asarray(H, dtype=float) + np.asarray(H).T) / 2
-    W = T.T @ (A.T @ P + P @ A) @ T
+    G = A.T @ P
+    W = T.T @ (G + G.T) @ T  # G + G^T = A^T P + P A
     B = T.T @ P @ T
     W = 0.5 * (W + W.T)
     B = 0.5 * (B + B.T)
-    try:
-        _, vecs = scipy.linalg.eigh(W, B)
-    except (np.linalg.LinAlgError, ValueError):
+    if np.max(np.abs(B - np.eye(dim))) <= SPHERE_TOL:
+        # whitened by P itself (the default preconditioner): the pencil is W alone
         _, vecs = np.linalg.eigh(W)
+    else:
+        try:
+            _, vecs = scipy.linalg.eigh(W, B)
+        except (np.linalg.LinAlgError, ValueError):
+            _, vecs = np.linalg.eigh(W)
     vecs = vecs[:, ::-1].T
     return vecs / np.linalg.norm(vecs, axis=1, keepdims=True)
 
@@ -260,7 +269,9 @@ class Region:
             if M is not None and M.shape == (self.dim, self.dim):
                 # q = (y Wy y) / (y Py y): one GEMM gives value, gradient and normal;
                 # whitened (Py = I): q = (y Wy y) / |y|^2 and the GEMM is with Wy alone
-                Wy = T.T @ (M.T @ P + P @ M) @ T
+                Ps = 0.5 * (P + P.T)  # V's form; a user's P need not be symmetric
+                G = M.T @ Ps
+                Wy = T.T @ (G + G.T) @ T  # G + G^T = M^T P + P M, the form of Vdot
                 Wy = 0.5 * (Wy + Wy.T)
                 self.sphere = bool(np.max(np.abs(Py - np.eye(self.dim))) <= SPHERE_TOL)
                 self._PW = self._tensor(Wy if self.sphere else np.hstack([Py, Wy]))

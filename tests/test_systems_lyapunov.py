@@ -73,3 +73,52 @@ def test_dictgram_is_pd_and_trains(vdp):
     np.testing.assert_array_equal(V.Q_, V2.Q_)
     rho, area = exact_level_2d(vdp, V)
     assert rho > 0 and area > 0.3 * vdp.roa_area()
+
+
+def test_lyapunov_inequality_proves_hurwitz_only_when_it_holds():
+    from roacert.systems import check_hurwitz, lyapunov_proves_hurwitz
+
+    system = LinearSystem.random_dense(40, random_state=3)
+    M = np.asarray(system.M)
+    P = QuadraticLyapunov.from_linearization(system).P
+    assert lyapunov_proves_hurwitz(M, P)
+    assert lyapunov_proves_hurwitz(M, 2.0 * P)  # the scale of P is irrelevant
+    # no P proves an unstable matrix stable, and an indefinite P proves nothing
+    assert not lyapunov_proves_hurwitz(-M, P)
+    assert not lyapunov_proves_hurwitz(M, -P)
+    # Hurwitz, but I is not a Lyapunov matrix of it (M + M^T is indefinite): no proof,
+    # while the eigenvalues still say Hurwitz
+    shear = np.array([[-0.1, 5.0], [0.0, -0.1]])
+    assert not lyapunov_proves_hurwitz(shear, np.eye(2))
+    check_hurwitz(shear)
+    # a decay rate below the rounding margin is not taken as proved
+    assert not lyapunov_proves_hurwitz(np.diag([-1e-17, -1.0]), np.eye(2))
+    assert lyapunov_proves_hurwitz(np.diag([-1e-10, -1.0]), np.eye(2))
+    assert not lyapunov_proves_hurwitz(np.diag([np.nan, -1.0]), np.eye(2))
+    from roacert.exceptions import SystemShapeError
+    with pytest.raises(SystemShapeError):
+        lyapunov_proves_hurwitz(np.eye(3), np.eye(2))
+
+
+@pytest.mark.parametrize("shear, proved", [(0.5, True), (5.0, False)])
+def test_certifier_takes_eigenvalues_only_when_V_does_not_prove_stability(
+        monkeypatch, shear, proved):
+    # V = |x|^2 proves M Hurwitz iff M + M^T < 0: true for a small shear, false for a
+    # large one (M stays Hurwitz); the eigenvalue check runs exactly in the second case
+    import roacert._certifier as certifier_module
+    from roacert import BisectionSearch, LangevinSampler, ROACertifier
+
+    calls = []
+    real = certifier_module.check_hurwitz
+
+    def counting(A):
+        calls.append(A.shape)
+        return real(A)
+
+    monkeypatch.setattr(certifier_module, "check_hurwitz", counting)
+    system = LinearSystem(np.array([[-1.0, shear], [0.0, -1.0]]))
+    cert = ROACertifier(sampler=LangevinSampler(n_chains=64, n_steps=20, n_polish_steps=20),
+                        search=BisectionSearch(rho_low=0.5, rho_high=1.0, max_iter=1),
+                        confirm=False, random_state=0)
+    cert.fit(system, QuadraticLyapunov(np.eye(2)))
+    assert len(calls) == (0 if proved else 1)

@@ -6,7 +6,12 @@ and device, built from differentiable torch operations.
 """
 
 from roacert.systems._base import ODESystem
-from roacert.systems._checks import check_equilibrium, check_hurwitz, jacobian_at_origin
+from roacert.systems._checks import (
+    check_equilibrium,
+    check_hurwitz,
+    jacobian_at_origin,
+    lyapunov_proves_hurwitz,
+)
 from roacert.systems._linear import LinearSystem
 from roacert.systems._separable import SeparableCubic
 from roacert.systems._vanderpol import VanDerPol
@@ -19,4 +24,5 @@ __all__ = [
     "jacobian_at_origin",
     "check_equilibrium",
     "check_hurwitz",
+    "lyapunov_proves_hurwitz",
 ]

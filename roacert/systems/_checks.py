@@ -7,7 +7,8 @@ import torch
 
 from roacert.exceptions import NotAnEquilibriumError, NotLocallyStableError, SystemShapeError
 
-__all__ = ["jacobian_at_origin", "check_equilibrium", "check_hurwitz"]
+__all__ = ["jacobian_at_origin", "check_equilibrium", "check_hurwitz",
+           "lyapunov_proves_hurwitz"]
 
 
 def _system_dim(system):
@@ -110,6 +111,58 @@ def check_hurwitz(A):
     if A.ndim != 2 or A.shape[0] != A.shape[1]:
         raise SystemShapeError(f"A must be a square matrix, got shape {A.shape}.")
     return check_hurwitz_eigenvalues(np.linalg.eigvals(A))
+
+
+def _definite_with_margin(M, margin):
+    """Whether ``M - margin I`` has a Cholesky factor (``M`` symmetric)."""
+    try:
+        np.linalg.cholesky(M - margin * np.eye(M.shape[0]))
+    except np.linalg.LinAlgError:
+        return False
+    return True
+
+
+def lyapunov_proves_hurwitz(A, P):
+    """Whether ``P`` is a Lyapunov matrix of ``A``, which proves ``A`` Hurwitz.
+
+    Lyapunov's theorem: if ``P`` is positive definite and ``A^T P + P A`` negative
+    definite, every eigenvalue of ``A`` has a negative real part. Both are checked
+    by Cholesky factorisations of the matrices shifted by a margin above their
+    rounding error (``4 (n + 2) eps`` times the Frobenius norms of the products),
+    so ``True`` is a proof up to that margin. ``False`` proves nothing: ``A`` may
+    still be Hurwitz with another ``P`` (use :func:`check_hurwitz`).
+
+    It costs one matrix product and two Cholesky factorisations, about a tenth of
+    the eigenvalues of :func:`check_hurwitz` at ``n = 2000``.
+
+    Parameters
+    ----------
+    A : array-like of shape (dim, dim)
+    P : array-like of shape (dim, dim)
+        Symmetric candidate, e.g. half the Hessian at the origin of a Lyapunov
+        candidate ``V`` (its symmetric part is used).
+
+    Returns
+    -------
+    bool
+    """
+    A = np.asarray(A, dtype=np.float64)
+    P = np.asarray(P, dtype=np.float64)
+    if A.ndim != 2 or A.shape[0] != A.shape[1] or P.shape != A.shape:
+        raise SystemShapeError(
+            f"A and P must be square matrices of one shape, got {A.shape} and {P.shape}.")
+    if not (np.all(np.isfinite(A)) and np.all(np.isfinite(P))):
+        return False
+    n = A.shape[0]
+    P = 0.5 * (P + P.T)
+    G = A.T @ P
+    S = G + G.T  # A^T P + P A, exactly symmetric
+    unit = 4.0 * (n + 2) * np.finfo(np.float64).eps
+    norm_p = np.linalg.norm(P)
+    return bool(norm_p > 0
+                and _definite_with_margin(P, unit * norm_p)
+                and _definite_with_margin(-S, unit * (2.0 * np.linalg.norm(A) * norm_p
+                                                      + np.linalg.norm(S))))
 
 
 def check_hurwitz_eigenvalues(eigvals):
