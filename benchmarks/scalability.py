@@ -21,6 +21,10 @@ Pipelines:
 Each (pipeline, N) task runs in a fresh subprocess under ``--budget`` seconds, so a
 hang, an abort or an out-of-memory kill is contained; a pipeline stops growing N
 after its first failure. The table gives the largest N certified within budget.
+Its "time" is the certification alone (``fit``, or the SOS/Drake call); building the
+case (system, candidate and exact answer) is timed apart ("case"); the budget covers
+the whole subprocess, both included. "peak RSS" is the task process's peak resident
+memory.
 
 Usage::
 
@@ -36,6 +40,7 @@ import json
 import math
 import os
 import platform
+import resource
 import signal
 import subprocess
 import sys
@@ -111,6 +116,8 @@ def run_task(family, pipeline, n, seed):
         raise ValueError(pipeline)
     out["time_s"] = time.perf_counter() - t0
     out["exact_level"] = exact_level
+    # peak resident memory of the task's process (case, fit and all), Linux: KiB
+    out["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     return out
 
 
@@ -194,15 +201,17 @@ def main(argv=None):
     df = pd.DataFrame(rows)
     df.to_csv(os.path.join(args.out, "scalability.csv"), index=False)
 
-    lines = ["| family | pipeline | N | status | time (s) | level | exact level | "
-             "bound sup Vdot/V | exact sup Vdot/V | load |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
+    lines = ["| family | pipeline | N | status | time (s) | case (s) | level | exact level | "
+             "bound sup Vdot/V | exact sup Vdot/V | peak RSS (MB) | load |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         lines.append(
             f"| {r['family']} | {r['pipeline']} | {r['N']} | {r['status']} | "
-            f"{fmt(r.get('time_s'), '.1f')} | {fmt(r.get('level'), '.6g')} | "
+            f"{fmt(r.get('time_s'), '.1f')} | {fmt(r.get('setup_s'), '.1f')} | "
+            f"{fmt(r.get('level'), '.6g')} | "
             f"{fmt(r.get('exact_level'), '.6g')} | {fmt(r.get('bound'), '.5g')} | "
-            f"{fmt(r.get('exact_sup'), '.5g')} | {r['load1']:.1f} |")
+            f"{fmt(r.get('exact_sup'), '.5g')} | {fmt(r.get('peak_rss_mb'), '.0f')} | "
+            f"{r['load1']:.1f} |")
     lines += ["", "| family | pipeline | largest N certified within budget |", "|---|---|---|"]
     for family in ("linear", "cubic"):
         for pipeline in df.loc[df.family == family, "pipeline"].unique():
