@@ -15,11 +15,13 @@ every coordinate of ``x``. With ``V = |x|^2`` the largest certifiable level is
 ``rho* = min_i a_i / b_i`` and the true region of attraction is the rotated box
 ``|y_i| < sqrt(a_i / b_i)``.
 
-**Dimension.** The issue this example answers asks for ``N = 500``. On the two
-shared CPU cores this gallery is built on, one level at ``N = 500`` takes
-minutes, so the example runs ``N = 20`` to stay under a minute. To scale it, set
-``N = 500`` (and, on a GPU, ``device="cuda"`` in the sampler): nothing else
-changes. ``roacert benchmark scalability`` measures the cost against ``N``.
+**Dimension.** ``N = 200`` here. The scalability benchmark runs sum of squares on
+this family at ``N = 2``; at ``N = 10`` its Gram matrix is 285 x 285, and the
+dense interior-point system would need about 12 GB, so it is not attempted. The
+certifier, with its default sampler, takes about ten seconds at ``N = 200`` on two
+CPU cores. The same call at ``N = 500`` takes about a minute there
+(``roacert benchmark scalability`` measures the cost against ``N``); on a GPU, pass
+``LangevinSampler(device="cuda")``: nothing else changes.
 """
 
 # %%
@@ -32,7 +34,7 @@ from roacert import BisectionSearch, LangevinSampler, ROACertifier
 from roacert.ground_truth import separable_cubic_case
 from roacert.plotting import plot_certified_region, plot_projection
 
-N = 20  # set to 500 to reproduce the issue's setting (minutes per level on 2 CPU cores)
+N = 200
 case = separable_cubic_case(N, random_state=0)
 system, V = case.system, case.V
 print(f"N = {N}: exact largest level rho* = {case.rho_star:.5g}")
@@ -40,11 +42,10 @@ print(f"N = {N}: exact largest level rho* = {case.rho_star:.5g}")
 # %%
 # Certify
 # -------
-# Fewer Langevin and polishing steps than the defaults keep the example fast; the
-# bracket starts at ``rho_low = 0.5``.
-sampler = LangevinSampler(n_chains=128, n_steps=100, n_polish_steps=200, device="cpu")
-cert = ROACertifier(sampler=sampler, search=BisectionSearch(rho_low=0.5, rtol=0.02),
-                    random_state=0).fit(system, V)
+# The default sampler (1024 chains), 99.99% confidence, and the default bisection
+# from ``rho = 1``; ``verbose=True`` prints one line per level.
+cert = ROACertifier(sampler=LangevinSampler(), search=BisectionSearch(), confidence=0.9999,
+                    verbose=True, random_state=0).fit(system, V)
 cr = cert.certificate_
 print(f"certified rho = {cert.certified_rho_:.5g} ({cert.certified_rho_ / case.rho_star:.1%} "
       f"of rho*), {len(cert.results_)} levels in {cert.fit_time_:.1f} s")
