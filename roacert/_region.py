@@ -262,6 +262,9 @@ class Region:
         self.sphere = False
         P = _hook(V, "quadratic_form") if structure == "auto" else None
         if P is not None and P.shape == (self.dim, self.dim):
+            # V's form (exact for a symmetric P; a user's P need not be symmetric, and
+            # the gradients below read x P as half the gradient of V)
+            P = 0.5 * (P + P.T)
             M = _hook(system, "linear_part")
             Py = T.T @ P @ T
             Py = 0.5 * (Py + Py.T)
@@ -269,17 +272,19 @@ class Region:
             if M is not None and M.shape == (self.dim, self.dim):
                 # q = (y Wy y) / (y Py y): one GEMM gives value, gradient and normal;
                 # whitened (Py = I): q = (y Wy y) / |y|^2 and the GEMM is with Wy alone
-                Ps = 0.5 * (P + P.T)  # V's form; a user's P need not be symmetric
-                G = M.T @ Ps
+                G = M.T @ P
                 Wy = T.T @ (G + G.T) @ T  # G + G^T = M^T P + P M, the form of Vdot
                 Wy = 0.5 * (Wy + Wy.T)
                 self.sphere = bool(np.max(np.abs(Py - np.eye(self.dim))) <= SPHERE_TOL)
                 self._PW = self._tensor(Wy if self.sphere else np.hstack([Py, Wy]))
                 self.path = "linear-quadratic"
             else:
-                # y -> [x | x P] in one GEMM; grad Vdot = 2 P f + J^T (2 P x)
-                self._TP = self._tensor(np.hstack([T.T, T.T @ P]))
-                self._P = self._tensor(P)
+                # y -> [x | x P] in one GEMM; grad Vdot = 2 P f + J^T (2 P x). Without
+                # whitening the products with T (and with P = I) are skipped: they
+                # copy their operand exactly, and on V = |x|^2 (the rotated cubic)
+                # they were 5 of a step's 9 (N, N) products
+                self._TP = None if self._identity else self._tensor(np.hstack([T.T, T.T @ P]))
+                self._P = None if np.array_equal(P, np.eye(self.dim)) else self._tensor(P)
                 self.path = "quadratic"
 
     def _tensor(self, a):
@@ -513,12 +518,17 @@ class Region:
                            else grad)
         return q, grad, v, normal
 
-    def _evaluate_quadratic(self, y, need_grad, X=None):
-        """Quadratic V, general f: one pass of f and one VJP (``X``: ``y @ [T^T | T^T P]``)."""
-        n = self.dim
+    def _quadratic_products(self, y):
+        """``(x, x P)`` of whitened points ``y`` on the quadratic path."""
+        if self._TP is None:
+            return y, (y if self._P is None else y @ self._P)
+        X = y @ self._TP
+        return X[:, :self.dim], X[:, self.dim:]
+
+    def _evaluate_quadratic(self, y, need_grad, xs=None):
+        """Quadratic V, general f: one pass of f and one VJP (``xs``: ``(x, x P)`` of ``y``)."""
         y = y.detach()
-        X = y @ self._TP if X is None else X
-        x, xP = X[:, :n], X[:, n:]
+        x, xP = self._quadratic_products(y) if xs is None else xs
         v = (x * xP).sum(dim=1)
         with torch.enable_grad():
             xg = x.detach().requires_grad_(need_grad)
@@ -531,11 +541,15 @@ class Region:
             grad = normal = None
             if need_grad:
                 (jtp,) = torch.autograd.grad(fx, xg, grad_outputs=2.0 * xP)
-                gvd = 2.0 * (fx.detach() @ self._P) + jtp
+                fP = fx.detach() if self._P is None else fx.detach() @ self._P
+                gvd = 2.0 * fP + jtp
                 gq = (gvd - (2.0 * q)[:, None] * xP) / v[:, None] if self.kind == "sublevel" \
                     else gvd
-                G = torch.cat([gq, xP]) @ self.T
-                grad, gv = G[: y.shape[0]], G[y.shape[0]:]
+                if self._identity:
+                    grad, gv = gq, xP
+                else:
+                    G = torch.cat([gq, xP]) @ self.T
+                    grad, gv = G[: y.shape[0]], G[y.shape[0]:]
                 normal = gv / torch.linalg.vector_norm(gv, dim=1, keepdim=True).clamp(
                     min=torch.finfo(self.dtype).tiny)
         self._check_finite(y, q, v, vdot, grad)
@@ -572,11 +586,14 @@ class Region:
             return self._retract_evaluate_autograd(y, need_grad)
         # quadratic path: V = x.xP comes with the product that evaluation needs anyway,
         # and the exact radial retraction scales that product, not the points again
-        X = y @ self._TP
-        s = self._radial_scale((X[:, : self.dim] * X[:, self.dim:]).sum(dim=1))
+        x, xP = self._quadratic_products(y)
+        same = xP is x  # V = |y|^2 without whitening: one tensor
+        s = self._radial_scale((x * xP).sum(dim=1))
         if s is not None:
-            y, X = y * s[:, None], X * s[:, None]
-        return (y,) + self._evaluate_quadratic(y, need_grad, X=X)
+            y = y * s[:, None]
+            x = y if self._TP is None else x * s[:, None]
+            xP = x if same else xP * s[:, None]
+        return (y,) + self._evaluate_quadratic(y, need_grad, xs=(x, xP))
 
     def _retract_evaluate_autograd(self, y, need_grad):
         """Fused retraction and evaluation for the automatic-differentiation path.

@@ -16,7 +16,7 @@ import pytest
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 
 # CPU seconds of each example measured on the 2-core development machine (process
-# time), to decide the marks: tail diagnostics 5, high-dimensional 12, Dask 15,
+# time), to decide the marks: tail diagnostics 5, high-dimensional 19 (N = 200), Dask 15,
 # grid search 18, neural pendulum 32, Van der Pol 44. The two cheapest run by
 # default; the others are `slow`.
 FAST = {"plot_tail_diagnostics.py", "plot_high_dimensional.py"}

@@ -31,7 +31,8 @@ def _pair(system, V, kind, rho=1.3, dtype=torch.float64, whiten=True):
 
 
 @pytest.mark.parametrize("kind", ["sublevel", "boundary"])
-@pytest.mark.parametrize("linear, whiten", [(True, True), (True, False), (False, True)])
+@pytest.mark.parametrize("linear, whiten", [(True, True), (True, False), (False, True),
+                                           (False, False)])
 def test_closed_form_matches_autograd(kind, linear, whiten):
     case = linear_quadratic_case(9, random_state=3)
     system = case.system if linear else _cubic_system(case.system.M)
@@ -88,6 +89,28 @@ def test_sampler_paths_reach_the_same_maximum(kind):
     # same seed, same algorithm: trajectories agree up to rounding for a while, the
     # distributions of the results agree
     assert abs(np.median(a.values) - np.median(b.values)) <= 1e-3 * abs(exact)
+
+
+@pytest.mark.parametrize("kind", ["sublevel", "boundary"])
+def test_quadratic_path_without_whitening_skips_identity_products(kind):
+    # V = |x|^2: no whitening, P = I, so x = y and x P = x with no product at all;
+    # the values, gradients and normals still equal the autograd path's
+    case = separable_cubic_case(8, random_state=1)
+    fast, ref = _pair(case.system, case.V, kind, rho=0.8 * case.rho_star)
+    assert fast.path == "quadratic" and fast._TP is None and fast._P is None
+    g = torch.Generator().manual_seed(2)
+    y = ref.starts(30, g)
+    for a, b in zip(fast.evaluate(y), ref.evaluate(y), strict=True):
+        np.testing.assert_allclose(a.numpy(), b.numpy(), rtol=1e-11, atol=1e-13)
+    y_out = y * torch.linspace(0.01, 2.5, 30, dtype=torch.float64)[:, None]
+    fused = fast.retract_evaluate(y_out)
+    yr = ref.retract(y_out)
+    np.testing.assert_allclose(fused[0].numpy(), yr.numpy(), rtol=1e-11, atol=1e-14)
+    for a, b in zip(fused[1:], ref.evaluate(yr), strict=True):
+        np.testing.assert_allclose(a.numpy(), b.numpy(), rtol=1e-10, atol=1e-12)
+    # with an identity P the points are their own x P (one tensor, scaled once)
+    x, xP = fast._quadratic_products(y)
+    assert x is y and xP is y
 
 
 def test_separable_cubic_quadratic_path_is_exact():
