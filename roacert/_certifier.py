@@ -518,7 +518,7 @@ class ROACertifier(BaseEstimator):
         dim, A = self._check_problem(system, V, dtype, device)
         H = _hessian_at_origin(V, dim)
         # an unstable or marginal linearization leaves nothing to certify; V's
-        # Hessian usually proves stability by Lyapunov's inequality at a tenth of
+        # Hessian usually proves stability by Lyapunov's inequality at a sixth of
         # the cost of the eigenvalues (seconds at N in the thousands)
         if H is None or not lyapunov_proves_hurwitz(A, 0.5 * H):
             check_hurwitz(A)
