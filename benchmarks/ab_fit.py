@@ -66,7 +66,8 @@ t0 = time.perf_counter()
 cert.fit(case.system, case.V)
 wall = time.perf_counter() - t0
 bound = cert.certificate_.upper_bound if cert.certificate_ is not None else float("nan")
-print(json.dumps({"wall": wall, "rho": cert.certified_rho_, "bound": bound}))
+print(json.dumps({"wall": wall, "rho": cert.certified_rho_, "bound": bound,
+                  "levels": len(cert.results_)}))
 '''
 
 SETUP_CHILD = r'''
@@ -115,7 +116,8 @@ def main(argv=None):
                 continue
             walls[root].append(d["wall"])
             print(f"{family} N={n} {dtype} rep {rep} {root}: {d['wall']:6.1f} s "
-                  f"rho {d['rho']:.6g} bound {d['bound']:.6g}", flush=True)
+                  f"rho {d['rho']:.6g} bound {d['bound']:.6g}"
+                  + (f" levels {d['levels']}" if "levels" in d else ""), flush=True)
     a, b = (np.array(walls[r]) for r in roots)
     unit = "s/step" if steps else "s"
     print(f"{family} N={n} {dtype}: median A {np.median(a):.4g} {unit}, B {np.median(b):.4g} "

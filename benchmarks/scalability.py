@@ -32,7 +32,9 @@ Usage::
     python benchmarks/scalability.py --dims 2 5 10 20 50 100 200 --budget 180
     python benchmarks/scalability.py --pipelines roacert64 sos --cubic-dims 10 50
 
-Writes ``scalability.csv``, ``scalability.md`` and ``scalability.png`` under ``--out``.
+Writes ``scalability.csv``, ``scalability.md``, ``scalability.png`` and ``levels.csv``
+(every level a roacert task tried: stage, status, bound, largest value seen, time)
+under ``--out``.
 """
 
 import argparse
@@ -88,7 +90,9 @@ def run_task(family, pipeline, n, seed):
         out.update(level=rho, bound=bound, exact_sup=exact_sup,
                    certified=bool(rho > 0),
                    bound_valid=bool(bound >= exact_sup) if res is not None else None,
-                   levels=len(cert.history_))
+                   levels=len(cert.history_),
+                   history=cert.history_[["rho", "stage", "status", "upper_bound",
+                                          "max_observed", "time_s"]].to_dict("records"))
     elif pipeline == "sos":
         from roacert.baselines.sos import sos_level
 
@@ -183,13 +187,16 @@ def main(argv=None):
     print(f"# roacert scalability | torch {torch.__version__} | {platform.machine()} | "
           f"cpus {os.cpu_count()} | cuda {torch.cuda.is_available()} | budget "
           f"{args.budget:.0f} s/task | load {os.getloadavg()}", flush=True)
-    rows = []
+    rows, level_rows = [], []
     for family, pipelines, dims in (("linear", args.pipelines, args.dims),
                                     ("cubic", args.cubic_pipelines, args.cubic_dims)):
         for pipeline in pipelines:
             for n in sorted(dims):
                 r = launch(family, pipeline, n, args.seed, args.budget)
                 r["load1"] = os.getloadavg()[0]
+                for k, level in enumerate(r.pop("history", []), start=1):
+                    level_rows.append(dict(family=family, pipeline=pipeline, N=n, k=k,
+                                           **level))
                 rows.append(r)
                 print(f"  {family:<6} {pipeline:<9} N={n:<5} {r['status']:<28} "
                       f"time={fmt(r.get('time_s'), '.1f')}s level={fmt(r.get('level'), '.6g')} "
@@ -200,6 +207,8 @@ def main(argv=None):
                     break
     df = pd.DataFrame(rows)
     df.to_csv(os.path.join(args.out, "scalability.csv"), index=False)
+    # every level a roacert task tried, in order, with its stage, status and time
+    pd.DataFrame(level_rows).to_csv(os.path.join(args.out, "levels.csv"), index=False)
 
     lines = ["| family | pipeline | N | status | time (s) | case (s) | level | exact level | "
              "bound sup Vdot/V | exact sup Vdot/V | peak RSS (MB) | load |",

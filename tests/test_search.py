@@ -39,3 +39,27 @@ def test_invalid_bracket_and_params():
     with pytest.raises(ValueError):
         BisectionSearch(rtol=-1).run(lambda r, s: True)
     assert clone(BisectionSearch(rtol=0.2)).rtol == 0.2
+
+
+@pytest.mark.parametrize("threshold", [1e-3, 0.05, 0.9999, 1.0, 3.3])
+@pytest.mark.parametrize("bracket", [{}, {"rho_high": 8.0}])
+def test_no_level_is_asked_twice(threshold, bracket):
+    calls = []
+    BisectionSearch(rtol=0.01, **bracket).run(_oracle(threshold, calls))
+    levels = [rho for rho, _ in calls]
+    assert len(levels) == len(set(levels))
+
+
+@pytest.mark.parametrize("rho_high", [None, 8.0])
+def test_failed_first_level_bounds_the_bracket(rho_high):
+    # the first level fails: every later level lies below it and none is an
+    # upward step; with a threshold just under 1 the search needs the first level,
+    # one shrink and seven bisection steps (0.9 / 2**7 <= 0.01 * 0.1)
+    calls = []
+    rho = BisectionSearch(rho_high=rho_high, rtol=0.01).run(_oracle(0.9999, calls))
+    first = 1.0 if rho_high is None else min(1.0, rho_high / 2.0)
+    assert calls[0] == (first, "lower")
+    assert all(level < first for level, _ in calls[1:])
+    assert "upper" not in {stage for _, stage in calls}
+    assert 0.9999 / 1.01 <= rho <= 0.9999
+    assert len(calls) == 9

@@ -79,6 +79,13 @@ class BisectionSearch(BaseEstimator):
         -------
         rho : float
             Largest certified level found (0.0 when none was).
+
+        Notes
+        -----
+        No level is asked about twice. When the first level fails, the search
+        shrinks it until a level is certified and bisects between that level and
+        the last one that failed; it asks about ``rho_high`` (or grows upward) only
+        when the first level is certified.
         """
         self._validate_params()
         if self.rho_low is not None and self.rho_high is not None and \
@@ -89,14 +96,20 @@ class BisectionSearch(BaseEstimator):
         lo = self.initial_level if self.rho_low is None else self.rho_low
         if self.rho_high is not None:
             lo = min(lo, self.rho_high / self.growth)
+        failed = None
         for _ in range(self.max_expansions):
             if certify(lo, "lower"):
                 break
+            failed = lo
             lo /= self.shrink
         else:
             return 0.0
 
-        if self.rho_high is not None:
+        if failed is not None:
+            # the last level that failed on the way down bounds the bracket (below any
+            # rho_high): growing from lo again would retry levels known to fail
+            hi = failed
+        elif self.rho_high is not None:
             hi = self.rho_high
             if certify(hi, "upper"):
                 return hi
