@@ -27,7 +27,9 @@ class BisectionSearch(BaseEstimator):
         ``initial_level``.
     rho_high : float or None, default=None
         An upper end of the bracket. ``None`` finds one by multiplying the
-        certified level by ``growth`` until a level is not certified.
+        certified level by ``growth`` until a level is not certified. When the
+        first level fails, the last level that failed is the upper end (with or
+        without ``rho_high``).
     initial_level : float, default=1.0
         First level tried when ``rho_low`` is None. Near the origin every
         candidate whose linearization decreases is certified, so shrinking from
