@@ -54,7 +54,8 @@ def test_no_level_is_asked_twice(threshold, bracket):
 def test_failed_first_level_bounds_the_bracket(rho_high):
     # the first level fails: every later level lies below it and none is an
     # upward step; with a threshold just under 1 the search needs the first level,
-    # one shrink and seven bisection steps (0.9 / 2**7 <= 0.01 * 0.1)
+    # one shrink and seven bisection steps on [0.1, 1] (it stops when the width is at
+    # most 0.01 lo, lo near 0.99: 0.9 / 2**7 = 0.007 is, 0.9 / 2**6 = 0.014 is not)
     calls = []
     rho = BisectionSearch(rho_high=rho_high, rtol=0.01).run(_oracle(0.9999, calls))
     first = 1.0 if rho_high is None else min(1.0, rho_high / 2.0)
