@@ -89,6 +89,11 @@ ON_BOUNDARY = 1e-9
 SPHERE_TOL = 1e-9
 
 
+def _is_sphere_form(B):
+    """Whether the form ``B`` is the identity to :data:`SPHERE_TOL` (max-abs)."""
+    return bool(np.max(np.abs(B - np.eye(B.shape[0]))) <= SPHERE_TOL)
+
+
 def resolve_dtype(dtype):
     """Return a torch floating dtype from a string or dtype."""
     if isinstance(dtype, torch.dtype):
@@ -187,7 +192,7 @@ def linearization_directions(A, H=None, transform=None):
     B = T.T @ P @ T
     W = 0.5 * (W + W.T)
     B = 0.5 * (B + B.T)
-    if np.max(np.abs(B - np.eye(dim))) <= SPHERE_TOL:
+    if _is_sphere_form(B):
         # whitened by P itself (the default preconditioner): the pencil is W alone
         _, vecs = np.linalg.eigh(W)
     else:
@@ -275,7 +280,7 @@ class Region:
                 G = M.T @ P
                 Wy = T.T @ (G + G.T) @ T  # G + G^T = M^T P + P M, the form of Vdot
                 Wy = 0.5 * (Wy + Wy.T)
-                self.sphere = bool(np.max(np.abs(Py - np.eye(self.dim))) <= SPHERE_TOL)
+                self.sphere = _is_sphere_form(Py)
                 self._PW = self._tensor(Wy if self.sphere else np.hstack([Py, Wy]))
                 self.path = "linear-quadratic"
             else:
