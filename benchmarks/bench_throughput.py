@@ -21,7 +21,9 @@ Prints, in one run on one machine:
 4. the tail-fit time per level (block maxima + ``GEVTailEstimator`` at the given
    confidence) on real sampler output;
 5. the wall time of a full ``ROACertifier().fit`` on the dense linear benchmark with
-   the bracket ``BisectionSearch(rho_low=0.5, rho_high=1.0)`` at 99.99% confidence;
+   the bracket ``BisectionSearch(rho_low=0.5, rho_high=1.0)`` at 99.99% confidence,
+   with the certified level's bound against the exact supremum, for each
+   ``--fit-looks`` value (``auto``, the default, and e.g. ``1`` for the tightest bound);
 6. with ``--skip`` not naming ``breakdown``, where the wall time of one fused
    linear-quadratic step goes: the product with ``Wy``, the Gaussian draw, the two
    small batched slot products (next position, Gram scalars), the sampler's
@@ -53,6 +55,7 @@ Usage::
 
 import argparse
 import functools
+import itertools
 import os
 import platform
 import subprocess
@@ -345,28 +348,29 @@ def tail_fit(args):
 
 def full_fit(args):
     print(f"\n## Full ROACertifier().fit, bracket [0.5, 1], confidence {args.confidence}")
-    print(f"{'N':>5} {'dtype':>7} {'rep':>3} {'fit_s':>8} {'rho':>5} {'bound':>13} "
-          f"{'exact':>13} {'excess':>9} {'valid':>5} {'levels':>6} load")
-    for n in args.fit_dims:
+    print(f"{'N':>5} {'dtype':>7} {'looks':>5} {'rep':>3} {'fit_s':>8} {'rho':>5} "
+          f"{'bound':>13} {'exact':>13} {'excess':>9} {'valid':>5} {'levels':>6} load")
+    for n, dname, looks in itertools.product(args.fit_dims, args.fit_dtypes, args.fit_looks):
         case = dense_case(n)
-        for dname in args.fit_dtypes:
-            walls = []
-            for r in range(args.fit_repeats):
-                cert = ROACertifier(sampler=LangevinSampler(dtype=dname, device=DEVICE),
-                                    search=BisectionSearch(rho_low=0.5, rho_high=1.0),
-                                    confidence=args.confidence, random_state=r)
-                t0 = time.perf_counter()
-                cert.fit(case.system, case.V)
-                wall = time.perf_counter() - t0
-                walls.append(wall)
-                res = cert.certificate_
-                bound = res.upper_bound if res is not None else np.nan
-                exact = case.ratio_max
-                print(f"{n:>5} {dname:>7} {r:>3} {wall:>8.1f} {cert.certified_rho_:>5.3g} "
-                      f"{bound:>13.8g} {exact:>13.8g} {(bound - exact) / abs(exact):>9.2e} "
-                      f"{str(bool(bound >= exact)):>5} {len(cert.history_):>6} {load()}",
-                      flush=True)
-            print(f"{n:>5} {dname:>7} median fit_s {np.median(walls):.1f}")
+        walls = []
+        for r in range(args.fit_repeats):
+            cert = ROACertifier(sampler=LangevinSampler(dtype=dname, device=DEVICE),
+                                search=BisectionSearch(rho_low=0.5, rho_high=1.0),
+                                confidence=args.confidence,
+                                looks=looks if looks == "auto" else int(looks),
+                                random_state=r)
+            t0 = time.perf_counter()
+            cert.fit(case.system, case.V)
+            wall = time.perf_counter() - t0
+            walls.append(wall)
+            res = cert.certificate_
+            bound = res.upper_bound if res is not None else np.nan
+            exact = case.ratio_max
+            print(f"{n:>5} {dname:>7} {looks:>5} {r:>3} {wall:>8.1f} "
+                  f"{cert.certified_rho_:>5.3g} {bound:>13.8g} {exact:>13.8g} "
+                  f"{(bound - exact) / abs(exact):>9.2e} {str(bool(bound >= exact)):>5} "
+                  f"{len(cert.history_):>6} {load()}", flush=True)
+        print(f"{n:>5} {dname:>7} {looks:>5} median fit_s {np.median(walls):.1f}")
 
 
 RSS_CHILD = """
@@ -414,6 +418,8 @@ def main(argv=None):
     ap.add_argument("--fit-dims", type=int, nargs="*", default=[500, 2000])
     ap.add_argument("--fit-dtypes", nargs="+", default=["float64"], choices=list(DTYPES))
     ap.add_argument("--fit-repeats", type=int, default=1)
+    ap.add_argument("--fit-looks", nargs="+", default=["auto"],
+                    help="ROACertifier(looks=...) values of the full fits: auto or integers")
     ap.add_argument("--rss-dim", type=int, default=2000)
     ap.add_argument("--rss-chains", type=int, default=4096)
     ap.add_argument("--rss-budgets", type=int, nargs="*", default=[512, 4096],

@@ -28,6 +28,7 @@ Usage::
     python benchmarks/coverage.py --quick          # a few minutes on 2 busy cores
     python benchmarks/coverage.py                  # full study (tens of minutes)
     python benchmarks/coverage.py --quick --only synthetic gof
+    python benchmarks/coverage.py --only synthetic --reps 2000 --methods "order_stat(true a)"
 
 Timings are wall-clock on a shared machine: the load average is printed with them.
 """
@@ -94,8 +95,29 @@ def combined_bound(b_prof, b_ord, gof_passed, structural):
     return max(b_ord, b_prof)
 
 
+SYNTHETIC_METHODS = ("profile", "order_stat(true a)", "order_stat(plug-in a)",
+                     "combined(true a)", "combined(plug-in a)", "pot(raw, cross-check)",
+                     "bootstrap(paper)")
+
+
 def synthetic_study(reps, n_gof, n_boot, boot_ns, seed=0, ns=(50, 100, 200),
-                    xis=(-0.3, -0.7, -1.0, -1.5)):
+                    xis=(-0.3, -0.7, -1.0, -1.5), methods=SYNTHETIC_METHODS):
+    """Coverage rows of the bound ``methods`` (names of ``SYNTHETIC_METHODS``).
+
+    Work no chosen method needs (the GEV fit, the goodness of fit, the raw-value
+    bound) is skipped, so a study of the order-statistic bound alone can afford
+    thousands of repetitions. The goodness-of-fit and bootstrap seeds are drawn
+    from the samples' generator when those run, so the samples of a study depend
+    on its methods (the default set reproduces the stored logs).
+    """
+    unknown = set(methods) - set(SYNTHETIC_METHODS)
+    if unknown:
+        raise ValueError(f"unknown methods {sorted(unknown)}; choose from {SYNTHETIC_METHODS}")
+    chosen = set(methods)
+    need_fit = bool(chosen & {"order_stat(plug-in a)", "combined(true a)",
+                            "combined(plug-in a)"})
+    need_gof = bool(chosen & {"combined(true a)", "combined(plug-in a)"})
+    need_profile = bool(chosen & {"profile", "combined(true a)", "combined(plug-in a)"})
     rng = np.random.default_rng(seed)
     rows = []
     for xi in xis:
@@ -113,41 +135,54 @@ def synthetic_study(reps, n_gof, n_boot, boot_ns, seed=0, ns=(50, 100, 200),
             for _ in range(reps):
                 raw = synthetic_sample(xi, n, rng)
                 x = raw.max(axis=1)
-                t0 = time.perf_counter()
-                fit = gev_fit(x)
-                t_fit = time.perf_counter() - t0
-                t0 = time.perf_counter()
-                gof = gof_pvalues(x, fit, ("cvm",), n_boot=n_gof,
-                                  random_state=int(rng.integers(2**31 - 1)))["cvm"]
-                t_gof = time.perf_counter() - t0
-                passed = gof.pvalue >= 0.05
-                a_plug = math.inf if fit.shape >= 0 else -1.0 / fit.shape
+                t_fit = t_gof = t_p = 0.0
+                if need_fit:
+                    t0 = time.perf_counter()
+                    fit = gev_fit(x)
+                    t_fit = time.perf_counter() - t0
+                    a_plug = math.inf if fit.shape >= 0 else -1.0 / fit.shape
+                if need_gof:
+                    t0 = time.perf_counter()
+                    gof = gof_pvalues(x, fit, ("cvm",), n_boot=n_gof,
+                                      random_state=int(rng.integers(2**31 - 1)))["cvm"]
+                    t_gof = time.perf_counter() - t0
+                    passed = gof.pvalue >= 0.05
                 k = default_k(n)
                 for conf in CONFIDENCES:
-                    t0 = time.perf_counter()
-                    bp = profile_endpoint_bound(x, conf).value
-                    t_p = time.perf_counter() - t0
+                    if need_profile:
+                        t0 = time.perf_counter()
+                        bp = profile_endpoint_bound(x, conf).value
+                        t_p = time.perf_counter() - t0
                     t0 = time.perf_counter()
                     bo_true = order_statistic_bound(x, conf, k=k, tail_exponent=a_true).value
                     t_o = time.perf_counter() - t0
-                    bo_plug = order_statistic_bound(x, conf, k=k, tail_exponent=a_plug).value
-                    add("profile", conf, bp, t_fit + t_p)
-                    add("order_stat(true a)", conf, bo_true, t_o)
-                    add("order_stat(plug-in a)", conf, bo_plug, t_fit + t_o)
-                    add("combined(true a)", conf, combined_bound(bp, bo_true, passed, True),
-                        t_fit + t_gof + t_p + t_o)
-                    add("combined(plug-in a)", conf,
-                        combined_bound(bp, bo_plug, passed, False), t_fit + t_gof + t_p + t_o)
-                    t0 = time.perf_counter()
-                    bpot = gpd_endpoint_bound(raw.ravel(), conf).value
-                    add("pot(raw, cross-check)", conf, bpot, time.perf_counter() - t0)
-                    if n in boot_ns:
+                    if need_fit:
+                        bo_plug = order_statistic_bound(x, conf, k=k,
+                                                        tail_exponent=a_plug).value
+                    if "profile" in chosen:
+                        add("profile", conf, bp, t_fit + t_p)
+                    if "order_stat(true a)" in chosen:
+                        add("order_stat(true a)", conf, bo_true, t_o)
+                    if "order_stat(plug-in a)" in chosen:
+                        add("order_stat(plug-in a)", conf, bo_plug, t_fit + t_o)
+                    if "combined(true a)" in chosen:
+                        add("combined(true a)", conf, combined_bound(bp, bo_true, passed, True),
+                            t_fit + t_gof + t_p + t_o)
+                    if "combined(plug-in a)" in chosen:
+                        add("combined(plug-in a)", conf, combined_bound(bp, bo_plug, passed,
+                                                                         False),
+                            t_fit + t_gof + t_p + t_o)
+                    if "pot(raw, cross-check)" in chosen:
+                        t0 = time.perf_counter()
+                        bpot = gpd_endpoint_bound(raw.ravel(), conf).value
+                        add("pot(raw, cross-check)", conf, bpot, time.perf_counter() - t0)
+                    if n in boot_ns and "bootstrap(paper)" in chosen:
                         t0 = time.perf_counter()
                         bb = percentile_bootstrap_bound(
                             x, conf, n_boot, random_state=int(rng.integers(2**31 - 1))).value
                         add(f"bootstrap(paper, B={n_boot})", conf, bb,
                             time.perf_counter() - t0)
-                    if not checked:
+                    if not checked and need_gof:
                         # The combined rule above is the estimator's: check it once.
                         for a_s, structural in ((a_true, True), (None, False)):
                             est = GEVTailEstimator(confidence=conf, n_gof_bootstrap=n_gof,
@@ -220,29 +255,44 @@ GOF_CASES = {
 }
 
 
+GOF_COLUMNS = ("ks", "cvm", "ad", "ks_plugin")
+
+
 def gof_study(reps, n_gof, n=100, seed=1):
+    """Rejection rates at 5% of the calibrated tests, and of the paper's plug-in KS.
+
+    ``ks_plugin`` is scipy's KS p-value with the restricted MLE's parameters plugged
+    in, as the paper does: the package never computes it, and this column shows why.
+    It uses no random numbers, so the other columns are those of a study without it.
+    """
     rng = np.random.default_rng(seed)
     rows = []
     for name, draw in GOF_CASES.items():
-        rej = {s: 0 for s in ("ks", "cvm", "ad")}
+        rej = {s: 0 for s in GOF_COLUMNS}
         for _ in range(reps):
             x = np.asarray(draw(rng, n), dtype=float)
             res = gof_pvalues(x, None, ("ks", "cvm", "ad"), n_boot=n_gof,
                               random_state=int(rng.integers(2**31 - 1)))
-            for s in rej:
+            for s in ("ks", "cvm", "ad"):
                 rej[s] += res[s].pvalue < 0.05 + 1e-12
+            fit = gev_fit(x)
+            plug = stats.kstest(x, stats.genextreme(-fit.shape, fit.loc, fit.scale).cdf)
+            rej["ks_plugin"] += plug.pvalue < 0.05
         rows.append(dict(case=name, reps=reps, **{s: rej[s] / reps for s in rej}))
     return rows
 
 
 def print_gof(rows):
-    print(f"{'case':<28} {'reps':>5} {'KS':>6} {'CvM':>6} {'AD':>6}   (rejection rate at 5%)")
+    print(f"{'case':<28} {'reps':>5} {'KS':>6} {'CvM':>6} {'AD':>6} {'KS plug-in':>10}   "
+          "(rejection rate at 5%; plug-in: fitted parameters in scipy's KS, the paper's)")
     for r in rows:
-        print(f"{r['case']:<28} {r['reps']:>5} {r['ks']:>6.3f} {r['cvm']:>6.3f} {r['ad']:>6.3f}")
+        print(f"{r['case']:<28} {r['reps']:>5} {r['ks']:>6.3f} {r['cvm']:>6.3f} "
+              f"{r['ad']:>6.3f} {r['ks_plugin']:>10.3f}")
     alt = [r for r in rows if not r["case"].startswith("H0")]
     if alt:
         print(f"{'mean power over alternatives':<28} {'':>5} "
-              + " ".join(f"{np.mean([r[s] for r in alt]):>6.3f}" for s in ("ks", "cvm", "ad")))
+              + " ".join(f"{np.mean([r[s] for r in alt]):>6.3f}" for s in GOF_COLUMNS[:3])
+              + f" {np.mean([r['ks_plugin'] for r in alt]):>10.3f}")
 
 
 # ---------------------------------------------------------------------------
@@ -344,6 +394,9 @@ def main(argv=None):
                     default=["synthetic", "gof", "e2e", "timing"])
     ap.add_argument("--reps", type=int, default=None, help="repetitions of synthetic/gof")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--methods", nargs="+", choices=SYNTHETIC_METHODS,
+                    default=list(SYNTHETIC_METHODS),
+                    help="bounds of the synthetic study (the work the others need is skipped)")
     args = ap.parse_args(argv)
     q = args.quick
     print(f"# roacert coverage study | {'quick' if q else 'full'} | numpy {np.__version__} | "
@@ -360,7 +413,8 @@ def main(argv=None):
         print(f"\n## (a) Synthetic GEV(0, 1, xi): {reps} repetitions per cell, "
               f"GOF refits {n_gof}, bootstrap resamples {n_boot}  [{load()}]")
         t0 = time.perf_counter()
-        print_synthetic(synthetic_study(reps, n_gof, n_boot, boot_ns, seed=args.seed))
+        print_synthetic(synthetic_study(reps, n_gof, n_boot, boot_ns, seed=args.seed,
+                                        methods=args.methods))
         print(f"# {time.perf_counter() - t0:.0f} s  [{load()}]")
     if "gof" in args.only:
         reps = args.reps or (40 if q else 400)

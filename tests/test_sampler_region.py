@@ -34,7 +34,8 @@ def test_chains_reach_the_exact_maximum(kind):
 
 def test_naive_radial_rescale_would_stall_projection_does_not():
     # Q = I makes the gradient of Vdot on {V = rho} radial-heavy; a rescale-only
-    # update stalls (STATISTICS.md section 7). Our tangent projection converges.
+    # update cancels a radial gradient, so its chains only diffuse. Our tangent
+    # projection converges.
     case = linear_quadratic_case(30, random_state=2)
     V = QuadraticLyapunov.from_linearization(case.system)  # Q = I
     from roacert.ground_truth import pencil_max

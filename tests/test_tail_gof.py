@@ -13,7 +13,7 @@ from roacert.tail._gev import gev_rvs
 
 PACKAGE = pathlib.Path(roacert.__file__).parent
 # scipy's one-sample EDF tests assume a known law; with fitted parameters plugged in
-# their p-values are invalid (STATISTICS.md section 5).
+# their p-values are invalid (benchmarks/coverage.py --only gof, column "KS plug-in").
 PLUG_IN = re.compile(r"\b(kstest|ks_1samp|cramervonmises|anderson|ks_2samp)\s*\(")
 
 
@@ -52,8 +52,8 @@ def test_calibrated_pvalues_uniform_under_h0():
     # Under exact calibration P(p <= 0.1) = 2/20 = 0.1 and P(p <= 0.5) = 10/20.
     # Tolerance: two-sided binomial(R, q) acceptance region at level 1e-3 / 2
     # per count (Bonferroni over the 2 counts), so a correct test fails this with
-    # probability <= 1e-3. The measured size of the calibration is 0.025-0.075 at
-    # 5% (STATISTICS.md section 5), well inside the region.
+    # probability <= 1e-3. The measured size of the calibration is 0.01-0.09 at
+    # 5% (benchmarks/results/coverage_gof_reps120.log), well inside the region.
     R, alpha = 100, 1e-3 / 2
     rng = np.random.default_rng(7)
     pvals = []

@@ -155,10 +155,12 @@ def profile_endpoint_bound(x, confidence=0.99):
     Assumed: the block maxima are independent and GEV distributed with
     ``xi <= 0``, and the likelihood-ratio statistic is close to its chi-square
     limit. That limit is *not* proved here for ``xi <= -1/2`` (the non-regular
-    range, Smith 1985); the coverage of this bound there is a measured fact (see
-    ``STATISTICS.md`` section 3: 0.95 at ``xi = -0.7``, 1.00 at ``xi = -1.5`` for a
-    nominal 0.99 with 50 maxima), not a theorem. Proved by construction: the bound
-    is at least the restricted MLE of the endpoint and at least the sample maximum.
+    range, Smith 1985); the coverage of this bound there is a measured fact
+    (``benchmarks/results/coverage_quick.log``: 0.98 at ``xi = -0.7``, 1.00 at
+    ``xi = -1.5`` for a nominal 0.99 with 50 maxima, 50 repetitions; but 0.64-0.72
+    for a nominal 0.9 at ``xi = -0.7`` and ``-1``), not a theorem. Proved by
+    construction: the bound is at least the restricted MLE of the endpoint and at
+    least the sample maximum.
     The crossing is found on a log-spaced grid of gaps (8 per decade, from ``1e-8``
     to ``1e12`` robust scales above the sample maximum) then by batched
     bisection; a profile that dips out of the cut and back in between two grid
@@ -296,7 +298,8 @@ def order_statistic_bound(x, confidence=0.99, k=None, tail_exponent=None, allow_
     covered. ``r`` grows with ``a``, so an upper bound on ``a`` (for a smooth maximum
     on the boundary of a ``d``-dimensional set, ``a = (d + 1)/2``) gives a conservative
     bound; the plug-in ``a`` is not conservative and its level is a measured fact
-    (``STATISTICS.md`` section 3), not a theorem.
+    (``benchmarks/coverage.py``, ``order_stat(plug-in a)``: 0.74 for a nominal 0.9
+    at ``xi = -0.3`` with 50 maxima), not a theorem.
 
     Examples
     --------
@@ -305,7 +308,7 @@ def order_statistic_bound(x, confidence=0.99, k=None, tail_exponent=None, allow_
     >>> x = np.linspace(0.0, 1.0, 50)
     >>> b = order_statistic_bound(x, confidence=0.99, k=5, tail_exponent=1.0)
     >>> round(b.value, 3)
-    1.176
+    1.177
     """
     x = _as_sample(x)
     _check_confidence(confidence)
@@ -366,9 +369,10 @@ def percentile_bootstrap_bound(x, confidence=0.99, n_resamples=1000, random_stat
     The bootstrap of a sample maximum is inconsistent (Bickel and Freedman 1981): a
     resample contains the sample maximum with probability about ``1 - 1/e``, so the
     resampled endpoints cluster near it. Measured coverage of the nominal 99% bound
-    with 50 maxima is 0.93, 0.79 and 0.035 at ``xi = -0.3, -0.7, -1.5``
-    (``STATISTICS.md`` section 3). Nothing is proved about this bound. Resamples
-    whose fit fails (zero spread) or is Gumbel count as ``+inf``.
+    with 50 maxima is 0.90, 0.82 and 0.04 at ``xi = -0.3, -0.7, -1.5`` (200
+    resamples, 50 repetitions; ``benchmarks/results/coverage_quick.log``). Nothing
+    is proved about this bound. Resamples whose fit fails (zero spread) or is
+    Gumbel count as ``+inf``.
     """
     x = _as_sample(x)
     _check_confidence(confidence)

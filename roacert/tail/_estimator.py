@@ -49,7 +49,7 @@ class GEVTailEstimator(DensityMixin, BaseEstimator):
         both resting on the GEV fit, so a rejected goodness of fit gives ``inf``.
         ``"bootstrap"`` is the paper's non-parametric percentile bootstrap, **kept
         only to reproduce the paper: it under-covers** (Bickel and Freedman 1981;
-        0.79 for a nominal 0.99 at ``xi = -0.7``).
+        0.82 for a nominal 0.99 at ``xi = -0.7``, ``n = 50``).
     gof : {"ad", "cvm", "ks"}, default="ad"
         Goodness-of-fit statistic: Anderson-Darling, Cramer-von Mises or
         Kolmogorov-Smirnov, calibrated by a parametric bootstrap. Anderson-Darling
@@ -57,8 +57,8 @@ class GEVTailEstimator(DensityMixin, BaseEstimator):
         the 5% level (``python benchmarks/coverage.py --quick --only gof --reps
         120``) mean power over five alternatives (two-population mixture, rare
         higher basin, dithered basins, Frechet ``xi = 0.2``, Weibull ``xi = -1.3``)
-        was 0.75 (AD), 0.72 (CvM), 0.68 (KS), with size 0.04-0.09 for all three
-        under GEV and Gumbel data.
+        was 0.75 (AD), 0.72 (CvM), 0.68 (KS), with size 0.01-0.09 for all three
+        under GEV and Gumbel data (``benchmarks/results/coverage_gof_reps120.log``).
     gof_level : float, default=0.05
         ``gof_passed_`` is ``gof_pvalue_ >= gof_level``.
     n_gof_bootstrap : int, default=199
@@ -161,11 +161,11 @@ class GEVTailEstimator(DensityMixin, BaseEstimator):
     ``d``-dimensional searched set, paper Section 3, Theorem 1; flat directions only
     lower the true exponent, but a non-smooth ``f`` or ``V``, e.g. a ReLU network,
     can have kinks where the value drops linearly, up to ``a = d``: pass
-    ``tail_exponent=d`` there); the measured
-    coverages are in ``STATISTICS.md`` section 3. Above all, the bound concerns the
-    *sampled* law: a region where the true maximum lies that no chain visits is
-    invisible to the fit and to the test ("an estimate of a bound is not a bound",
-    Goodfellow 2018).
+    ``tail_exponent=d`` there); the measured coverages are in
+    ``docs/certificate.rst`` and ``benchmarks/results/coverage_*.log``. Above all,
+    the bound concerns the *sampled* law: a region where the true maximum lies
+    that no chain visits is invisible to the fit and to the test ("an estimate of
+    a bound is not a bound", Goodfellow 2018).
 
     References
     ----------
