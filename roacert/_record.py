@@ -13,12 +13,15 @@ Python's :mod:`json` reads back.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import importlib
 import inspect
 import json
 import platform
-from numbers import Integral, Real
+import re
+import types
+from numbers import Integral, Number, Real
 
 import numpy as np
 import torch
@@ -57,11 +60,80 @@ def to_jsonable(value):
 
 
 # ---------------------------------------------------------------------- identity
-def _update_hash(h, obj, depth=0):
-    if depth > 6:
+#: Deepest nesting level below the fingerprinted object that is still hashed.
+_MAX_DEPTH = 6
+
+# " at 0x7f3a..." in a default repr: a memory address, different in every process
+_ADDRESS = re.compile(r" at 0x[0-9a-fA-F]+")
+
+
+def _stable_text(obj):
+    """``str(obj)`` without memory addresses, so that it is the same in every process."""
+    return _ADDRESS.sub("", str(obj))
+
+
+def _code_text(code):
+    """Byte code, names and constants of a code object and of the code nested in it.
+
+    Deterministic across processes: nested code objects (functions, lambdas,
+    comprehensions) are written out instead of their ``repr``, which holds an
+    address, and frozenset constants (``x in {"a", "b"}``) are sorted, as their
+    order follows the per-process string hash. File names and line numbers are
+    left out: moving a spec file does not change what it computes.
+    """
+    consts = ", ".join(_const_text(c) for c in code.co_consts)
+    return f"<code {code.co_name} {code.co_code.hex()} {code.co_names!r} ({consts})>"
+
+
+def _const_text(const):
+    if isinstance(const, types.CodeType):
+        return _code_text(const)
+    if isinstance(const, tuple):
+        return "(" + ", ".join(_const_text(c) for c in const) + ")"
+    if isinstance(const, frozenset):
+        return "frozenset({" + ", ".join(sorted(_const_text(c) for c in const)) + "})"
+    return repr(const)
+
+
+def _global_names(code):
+    """Names the code (and the code nested in it) looks up: globals and attributes."""
+    names = set(code.co_names)
+    for const in code.co_consts:
+        if isinstance(const, types.CodeType):
+            names |= _global_names(const)
+    return names
+
+
+def _update_function(h, func, depth, seen):
+    code = func.__code__
+    h.update(_code_text(code).encode())
+    for cell in func.__closure__ or ():
+        try:
+            _update_hash(h, cell.cell_contents, depth + 1, seen)
+        except ValueError:  # empty cell
+            pass
+    h.update(b"defaults")
+    _update_hash(h, func.__defaults__, depth + 1, seen)
+    _update_hash(h, func.__kwdefaults__, depth + 1, seen)
+    # the module-level globals the code reads; names that are not there are
+    # attributes (np.sin's "sin", hashed with the code's names) or builtins
+    env = func.__globals__
+    for name in sorted(_global_names(code)):
+        if name in env:
+            h.update(b"global " + name.encode())
+            _update_hash(h, env[name], depth + 1, seen)
+
+
+def _update_hash(h, obj, depth=0, seen=None):
+    if depth > _MAX_DEPTH:
         return
-    if obj is None or isinstance(obj, (bool, Integral, Real, str)):
+    if seen is None:
+        seen = {}  # id -> (function, depth it was hashed at), for this fingerprint only
+    if obj is None or isinstance(obj, (bool, Number, str, bytes)):
         h.update(repr(obj).encode())
+        return
+    if isinstance(obj, (torch.dtype, torch.device)):
+        h.update(str(obj).encode())
         return
     if isinstance(obj, torch.Tensor):
         a = obj.detach().cpu().double().numpy()
@@ -76,52 +148,112 @@ def _update_hash(h, obj, depth=0):
     if isinstance(obj, (list, tuple)):
         h.update(b"[")
         for item in obj:
-            _update_hash(h, item, depth + 1)
+            _update_hash(h, item, depth + 1, seen)
         h.update(b"]")
         return
     if isinstance(obj, dict):
-        for key in sorted(obj, key=str):
-            h.update(str(key).encode())
-            _update_hash(h, obj[key], depth + 1)
+        for key in sorted(obj, key=_stable_text):
+            h.update(_stable_text(key).encode())
+            _update_hash(h, obj[key], depth + 1, seen)
+        return
+    if isinstance(obj, (set, frozenset)):
+        # iteration order follows the per-process string hash: sort the items' digests
+        digests = []
+        for item in obj:
+            sub = hashlib.sha256()
+            _update_hash(sub, item, depth + 1, dict(seen))
+            digests.append(sub.digest())
+        h.update(b"{" + b"".join(sorted(digests)) + b"}")
+        return
+    if isinstance(obj, types.ModuleType):  # by name: its contents are the library's
+        h.update(b"module " + obj.__name__.encode())
         return
     if isinstance(obj, torch.nn.Module):
         h.update(type(obj).__qualname__.encode())
-        _update_hash(h, dict(obj.state_dict()), depth + 1)
+        _update_hash(h, dict(obj.state_dict()), depth + 1, seen)
         # submodules or functions stored beside the parameters
         _update_hash(h, {k: v for k, v in vars(obj).items() if not k.startswith("_")},
-                     depth + 1)
+                     depth + 1, seen)
         return
     if inspect.isfunction(obj) or inspect.ismethod(obj):
-        code = obj.__code__
         h.update(obj.__qualname__.encode())
-        h.update(code.co_code)
-        h.update(repr(code.co_consts).encode())
-        for cell in obj.__closure__ or ():
-            try:
-                _update_hash(h, cell.cell_contents, depth + 1)
-            except ValueError:  # empty cell
-                pass
+        # a function met again (recursion, a helper used twice) is hashed once;
+        # again only where it is now less deep, so more of it fits under the limit
+        first = seen.get(id(obj))
+        if first is not None and first[1] <= depth:
+            h.update(b"<seen>")
+            return
+        seen[id(obj)] = (obj, depth)
+        if inspect.ismethod(obj):
+            _update_hash(h, obj.__func__, depth, seen)
+            h.update(b"bound to")
+            _update_hash(h, obj.__self__, depth + 1, seen)
+        else:
+            _update_function(h, obj, depth, seen)
+        return
+    if isinstance(obj, functools.partial):
+        h.update(b"functools.partial")
+        _update_hash(h, [obj.func, obj.args, obj.keywords], depth + 1, seen)
         return
     if isinstance(obj, _TensorCache):  # its tensors are copies of the array
-        _update_hash(h, obj.array, depth + 1)
+        _update_hash(h, obj.array, depth + 1, seen)
         return
     h.update(f"{type(obj).__module__}.{type(obj).__qualname__}".encode())
+    name = getattr(obj, "__qualname__", None)
+    if callable(obj) and isinstance(name, str):  # a class, a ufunc, a C function
+        h.update(f" {getattr(obj, '__module__', None)}.{name}".encode())
     state = getattr(obj, "__dict__", None)
     if state is not None:
-        _update_hash(h, {k: v for k, v in state.items() if not k.startswith("__")}, depth + 1)
+        _update_hash(h, {k: v for k, v in state.items() if not k.startswith("__")},
+                     depth + 1, seen)
     elif callable(obj):
-        h.update(repr(obj).encode())
+        h.update(_stable_text(repr(obj)).encode())
 
 
 def fingerprint(obj):
     """SHA-256 fingerprint of a system or candidate and its parameters.
 
-    The hash covers the class, every stored array or tensor (a
-    :class:`torch.nn.Module`'s ``state_dict``) and number, and, for plain
-    functions, their byte code, constants and closure values. Two objects with the
-    same fingerprint compute the same function; the converse may fail (the same
-    function written twice hashes differently), so a differing fingerprint only
-    says "check", never "different".
+    The hash is taken over the object and, recursively, what it holds, down to
+    six levels of nesting (values nested deeper are left out):
+
+    * numbers, strings, ``None``, torch dtypes and devices: their value;
+      numpy arrays and torch tensors: their shape and every element;
+      lists, tuples, dicts and sets: their items (dict keys and set items in an
+      order that does not depend on the process);
+    * a :class:`torch.nn.Module`: its class name, ``state_dict`` and public
+      attributes;
+    * a plain Python function: its qualified name, byte code, the names its
+      code looks up (globals and attribute names, so ``torch.sin`` and
+      ``torch.cos`` differ), its constants, the code of the functions, lambdas
+      and comprehensions nested in it, its closure values, its default
+      arguments, and the current values of the **module-level globals its code
+      reads** (found by name in ``func.__globals__``; builtins are left out).
+      Those values are hashed by the same rules, so a helper function it calls
+      is hashed with its own code and globals; a function already hashed is
+      not hashed again, so recursion terminates. A bound method: its function
+      and the object it is bound to; a :func:`functools.partial`: its
+      function, arguments and keywords;
+    * a module: its name only (``np.sin`` is identified by the names ``np``
+      -> ``numpy`` and ``sin``, not by numpy's code);
+    * any other object: its class's name and the entries of its ``__dict__``
+      (a class: its qualified name and its class attributes); a callable
+      without a ``__dict__`` (a C function) also by its ``repr``, memory
+      addresses removed.
+
+    The fingerprint is the same in every Python process for the same objects
+    (no ``id`` or memory address enters it) and the same Python, numpy and
+    torch versions (byte code changes between Python versions). It does *not*
+    cover: the code of classes' methods (an object is identified by its class's
+    name and its instance attributes), attributes of modules a function reads
+    (``params.mu`` after ``import params``), objects without a ``__dict__``
+    beyond their class (C extension types, ``__slots__`` classes, random
+    generators' states), the code of C extensions and of library modules,
+    globals reached without naming them (``globals()[...]``, ``eval``), values
+    nested deeper than six levels, files, environment variables or anything
+    else read at run time. Within this scope, two objects with the same
+    fingerprint compute the same function; outside it they may not. The
+    converse may fail (the same function written twice hashes differently), so
+    a differing fingerprint only says "check", never "different".
 
     Parameters
     ----------

@@ -1,6 +1,10 @@
 """Certificates as records: to_dict / to_json / load_certificate / from_record, fingerprints."""
 
 import json
+import os
+import subprocess
+import sys
+import textwrap
 
 import numpy as np
 import pytest
@@ -110,6 +114,139 @@ def test_fingerprint_tracks_parameters():
         net2.bias += 1.0
     assert fingerprint(net1) != fingerprint(net2)
     assert len(fingerprint(net1)) == 64
+
+
+def _module(source, ns=None):
+    """Run ``source`` as a module (as a CLI spec file is run); its namespace."""
+    ns = {"__name__": "__roacert_spec__"} if ns is None else ns
+    exec(textwrap.dedent(source), ns)
+    return ns
+
+
+def test_fingerprint_tracks_global_numbers():
+    ns = _module("""
+        mu = 1.0
+        def f(x):
+            return -x + mu * x**3
+    """)
+    before = fingerprint(ODESystem(ns["f"], dim=2))
+    assert fingerprint(ODESystem(ns["f"], dim=2)) == before
+    ns["mu"] = 2.0
+    assert fingerprint(ODESystem(ns["f"], dim=2)) != before
+    ns["mu"] = 1.0
+    assert fingerprint(ODESystem(ns["f"], dim=2)) == before
+
+
+def test_fingerprint_tracks_global_helper_function():
+    ns = _module("""
+        def helper(x):
+            return x**3
+        def f(x):
+            return -x + helper(x)
+    """)
+    before = fingerprint(ODESystem(ns["f"], dim=2))
+    _module("""
+        def helper(x):
+            return 2 * x**3
+    """, ns)
+    assert fingerprint(ODESystem(ns["f"], dim=2)) != before
+    _module("""
+        def helper(x):
+            return x**3
+    """, ns)
+    assert fingerprint(ODESystem(ns["f"], dim=2)) == before
+
+
+def test_fingerprint_tracks_global_array_changed_in_place():
+    ns = _module("""
+        import numpy as np
+        import torch
+        A = np.array([[-1.0, 0.5], [0.0, -2.0]])
+        def f(x):
+            return x @ torch.as_tensor(A, dtype=x.dtype).T
+    """)
+    before = fingerprint(ODESystem(ns["f"], dim=2))
+    ns["A"][0, 1] = 0.75
+    assert fingerprint(ODESystem(ns["f"], dim=2)) != before
+
+
+def test_fingerprint_tracks_called_names_defaults_and_bound_objects():
+    sin = _module("import torch\ndef f(x):\n    return torch.sin(x)\n")
+    cos = _module("import torch\ndef f(x):\n    return torch.cos(x)\n")
+    assert fingerprint(sin["f"]) != fingerprint(cos["f"])
+    k2 = _module("def f(x, k=2.0):\n    return -k * x\n")
+    k3 = _module("def f(x, k=3.0):\n    return -k * x\n")
+    assert fingerprint(k2["f"]) != fingerprint(k3["f"])
+    a, b = LinearSystem([[-1.0, 0.0], [0.0, -2.0]]), LinearSystem([[-1.0, 0.0], [0.0, -3.0]])
+    assert fingerprint(ODESystem(a.__call__, dim=2)) != fingerprint(ODESystem(b.__call__, dim=2))
+
+
+def test_fingerprint_terminates_on_recursive_globals():
+    ns = _module("""
+        scale = 1.0
+        def power(x, n):
+            return x if n == 1 else scale * x * power(x, n - 1)
+        def is_even(n):
+            return True if n == 0 else is_odd(n - 1)
+        def is_odd(n):
+            return False if n == 0 else is_even(n - 1)
+        def f(x):
+            return -x + power(x, 3) if is_even(2) else -x
+    """)
+    before = fingerprint(ODESystem(ns["f"], dim=2))
+    assert fingerprint(ODESystem(ns["f"], dim=2)) == before
+    assert fingerprint(ns["is_even"]) != fingerprint(ns["is_odd"])
+    ns["scale"] = 0.5  # read only by the recursive function
+    assert fingerprint(ODESystem(ns["f"], dim=2)) != before
+
+
+_SPEC = """
+import numpy as np
+import torch
+from torch.nn.functional import silu
+
+from roacert.lyapunov import QuadraticLyapunov
+from roacert.systems import ODESystem
+
+MU = {mu}
+GAIN = np.array([1.0, 2.0])
+
+def power(x, n):
+    return x if n == 1 else x * power(x, n - 1)
+
+def f(x, mode="cubic"):
+    g = torch.as_tensor(GAIN, dtype=x.dtype)
+    linear = torch.stack([x[:, i] * g[i] for i in range(x.shape[1])], 1)
+    nonlinear = MU * power(x, 3) if mode in {{"cubic", "poly", "p3"}} else silu(x)
+    return -linear + nonlinear
+
+system = ODESystem(f, dim=2)
+V = QuadraticLyapunov.from_linearization(system)
+"""
+
+_PRINT_FINGERPRINTS = """
+import runpy, sys
+from roacert import fingerprint
+ns = runpy.run_path(sys.argv[1], run_name="__roacert_spec__")
+print(fingerprint(ns["system"]), fingerprint(ns["V"]))
+"""
+
+
+def test_fingerprint_same_in_separate_processes(tmp_path):
+    def fingerprints(spec, seed):
+        env = dict(os.environ, PYTHONHASHSEED=str(seed))
+        out = subprocess.run([sys.executable, "-c", _PRINT_FINGERPRINTS, str(spec)], env=env,
+                             capture_output=True, text=True, check=True, timeout=120)
+        return out.stdout.split()
+
+    spec = tmp_path / "spec.py"
+    spec.write_text(_SPEC.format(mu=0.5))
+    # another string-hash seed: the frozenset constant's order changes
+    first = fingerprints(spec, 1)
+    assert len(first) == 2 and fingerprints(spec, 2) == first
+    other = tmp_path / "other.py"
+    other.write_text(_SPEC.format(mu=0.25))
+    assert fingerprints(other, 1)[0] != first[0]
 
 
 def test_level_result_keeps_its_block_maxima(fitted):
