@@ -8,6 +8,7 @@ It owns no mathematics: geometry is in :mod:`roacert._region`, exploration in
 from __future__ import annotations
 
 import time
+import warnings
 from dataclasses import dataclass, field
 from numbers import Integral, Real
 
@@ -31,18 +32,22 @@ from roacert.exceptions import (
     NonFiniteValueError,
     NotAnEquilibriumError,
     NotPositiveDefiniteError,
+    RoacertError,
     SystemShapeError,
+    UnboundedLevelSetError,
 )
 from roacert.sampling import LangevinSampler
 from roacert.sampling._evidence import coverage_evidence
 from roacert.sampling._langevin import merge_samples
 from roacert.search import BisectionSearch
 from roacert.systems._checks import (
+    EQUILIBRIUM_ATOL,
     check_hurwitz,
     jacobian_at_origin,
     lyapunov_proves_hurwitz,
 )
 from roacert.tail import BlockMaxima, GEVTailEstimator
+from roacert.tail._bounds import MIN_BLOCK_MAXIMA
 
 __all__ = ["ROACertifier", "LevelResult", "STATUSES"]
 
@@ -82,8 +87,11 @@ class LevelResult:
         ``"rejected"`` means a counterexample was found (exact evidence);
         ``"inconclusive"`` means no counterexample was seen but the statistical
         bound does not certify (``reason`` says why); ``"certified"`` means the
-        upper confidence bound of the monitored supremum is negative and the tail
-        model passed its goodness-of-fit test.
+        upper confidence bound of the monitored supremum is negative (when the bound
+        rests on the GEV fit, i.e. a tail estimator without a structural exponent,
+        the fit must also have converged and passed its goodness-of-fit test; the
+        default order-statistic bound uses no fit, and its goodness of fit is a
+        reported diagnostic).
     reason : str
         Why the status was reached, in words.
     upper_bound : float
@@ -251,8 +259,10 @@ class ROACertifier(BaseEstimator):
         False when ``confirm=False`` or when ``max_time`` stopped the search
         first).
     stopped_reason_ : str
-        Why the search ended: ``"converged"`` (bracket within ``rtol``, or the
-        search's own end) or a sentence naming the spent ``max_time``.
+        Why the search ended: ``"converged"`` (bracket within ``rtol``), a sentence
+        naming the spent ``max_time``, or the search's own sentence when it ended
+        otherwise (its ``stopped_reason_``: e.g. every level up to the growth limit
+        certified, or ``rho_high`` certified).
     history_ : pandas.DataFrame
         One row per level tried, in order.
     results_ : list of LevelResult
@@ -325,6 +335,35 @@ class ROACertifier(BaseEstimator):
         self.verbose = verbose
 
     # ------------------------------------------------------------------ steps
+    _STEP_DEFAULTS = {"sampler": LangevinSampler, "block_maxima": BlockMaxima,
+                      "tail_estimator": GEVTailEstimator, "search": BisectionSearch}
+
+    def set_params(self, **params):
+        """Set the parameters of this certifier and of its steps.
+
+        As scikit-learn's, with one addition: a nested parameter of a step left at
+        ``None`` (``sampler__temperature=0.1`` on ``ROACertifier()``) first sets the
+        step to its default estimator (``LangevinSampler()``, ``BlockMaxima()``,
+        ``GEVTailEstimator()``, ``BisectionSearch()``: what ``None`` means), so a
+        default certifier is tuned and grid-searched like one built with explicit
+        steps.
+
+        Parameters
+        ----------
+        **params : dict
+            Parameter names, nested ones as ``step__parameter``.
+
+        Returns
+        -------
+        self : ROACertifier
+        """
+        for key in params:
+            step, nested, _ = key.partition("__")
+            if nested and step in self._STEP_DEFAULTS and step not in params \
+                    and getattr(self, step, None) is None:
+                setattr(self, step, self._STEP_DEFAULTS[step]())
+        return super().set_params(**params)
+
     def _build_steps(self):
         self._validate_params()
         sampler = clone(self.sampler) if self.sampler is not None else LangevinSampler()
@@ -338,6 +377,22 @@ class ROACertifier(BaseEstimator):
 
     # ------------------------------------------------------------------ checks
     @staticmethod
+    def _check_block_count(sampler, blocks):
+        """Refuse, before any work, a sampler too small for the tail bound."""
+        n = sampler.get_params().get("n_chains") if hasattr(sampler, "get_params") else None
+        size = (blocks.get_params().get("block_size") if hasattr(blocks, "get_params")
+                else None)
+        if not isinstance(n, Integral) or not isinstance(size, Integral):
+            return
+        if n < 1 or size < 1 or n < size:
+            return  # the steps' own errors (raised at the first level) say what is wrong
+        if n // size < MIN_BLOCK_MAXIMA:
+            raise ValueError(
+                f"n_chains={n} with block_size={size} gives {n // size} block maxima; the "
+                f"tail bound needs at least {MIN_BLOCK_MAXIMA}: use n_chains >= "
+                f"{MIN_BLOCK_MAXIMA * size} (the default is 1024) or a smaller block_size.")
+
+    @staticmethod
     def _check_problem(system, V, dtype, device):
         dim = getattr(system, "dim", None)
         if not isinstance(dim, (int, np.integer)) or isinstance(dim, bool) or dim < 1:
@@ -350,10 +405,15 @@ class ROACertifier(BaseEstimator):
         probe[1] *= -1.0
         probe[2, ::2] *= -3.0
         with torch.no_grad():
-            f0 = system(zero)
-            fp = system(probe)
-            v0 = V(zero)
-            vp = V(probe)
+            f0 = _call_user("system", system, zero)
+            fp = _call_user("system", system, probe)
+            v0 = _call_user("V", V, zero)
+            vp = _call_user("V", V, probe)
+            if dtype != torch.float64:
+                # the checks at the origin and the counterexamples use float64 too
+                p64 = probe.double()
+                _call_user("system", system, p64)
+                _call_user("V", V, p64)
         for name, out, x, trailing in (("system", fp, probe, (dim,)), ("V", vp, probe, ())):
             if not isinstance(out, torch.Tensor):
                 raise SystemShapeError(
@@ -362,8 +422,14 @@ class ROACertifier(BaseEstimator):
                 raise SystemShapeError(
                     f"{name} returned shape {tuple(out.shape)} for a batch of shape "
                     f"{tuple(x.shape)}; expected {(x.shape[0],) + trailing}")
+            if out.dtype != x.dtype:
+                raise SystemShapeError(
+                    f"{name} returned {out.dtype} for a {x.dtype} batch: it must compute in "
+                    "the dtype of its input (roacert evaluates in float64 and in the "
+                    "sampler's dtype; convert a torch.nn.Module with .double() and cast its "
+                    "input, e.g. x.to(weight.dtype), or return out.to(x.dtype))")
         f0 = f0.detach().double().cpu().numpy().ravel()
-        if not np.all(np.isfinite(f0)) or np.max(np.abs(f0)) > 1e-9:
+        if not np.all(np.isfinite(f0)) or np.max(np.abs(f0)) > EQUILIBRIUM_ATOL:
             raise NotAnEquilibriumError(
                 f"f(0) = {np.array2string(f0, precision=3)} is not zero: the origin must be an"
                 " equilibrium. Shift the state so that the equilibrium is at the origin."
@@ -381,7 +447,16 @@ class ROACertifier(BaseEstimator):
             raise NotPositiveDefiniteError(
                 f"V(x) = {vp.min():.3g} <= 0 at x = {bad} != 0: a Lyapunov candidate must be "
                 "positive away from the origin.")
-        return dim, jacobian_at_origin(system)
+        A = _call_user("system", jacobian_at_origin, system)
+        if not np.any(A):
+            x = torch.full((1, dim), 0.1, dtype=torch.float64, requires_grad=True)
+            out = _call_user("system", system, x)
+            if not out.requires_grad:
+                raise SystemShapeError(
+                    "system's output does not depend on its input through autograd (its "
+                    "Jacobian at the origin is zero and its output has no gradient): do "
+                    "not detach, convert to numpy, or wrap in torch.no_grad() inside f")
+        return dim, A
 
     # ------------------------------------------------------------------ one level
     def _look_sizes(self, sampler, dim, blocks=None):
@@ -415,6 +490,25 @@ class ROACertifier(BaseEstimator):
                       seed=int(seed), stage=stage)
         kwargs = {} if warm is None else {"warm_start": warm}
         sizes = self._look_sizes(sampler, region.dim, blocks)
+        try:
+            return self._certify_looks(region, steps, seed, sizes, confidence, common,
+                                       kwargs, t0, warm)
+        except (UnboundedLevelSetError, NonFiniteValueError) as exc:
+            # a state of the level where f or V is not finite, or a ray along which
+            # V stays below rho: no statement about this level (nor any larger one,
+            # whose set contains it) can be made, and the search goes below it
+            res = LevelResult(
+                status="inconclusive", upper_bound=np.inf, counterexample=None,
+                max_observed=np.nan, reason=f"{type(exc).__name__}: {exc}",
+                evidence={"error": type(exc).__name__}, **common)
+            res.time_s = time.perf_counter() - t0
+            res.evidence["warm_started"] = warm is not None
+            return res, np.empty((0, region.dim))
+
+    def _certify_looks(self, region, steps, seed, sizes, confidence, common, kwargs, t0,
+                       warm):
+        """The sampling and decision of :meth:`_certify` (one look, or ``sizes``)."""
+        sampler, blocks, tail_proto, _ = steps
         if sizes is None:
             sample = clone(sampler).set_params(random_state=seed).sample(region, **kwargs)
             res = self._decide(sample, region, blocks, tail_proto, seed, confidence, common)
@@ -514,6 +608,7 @@ class ROACertifier(BaseEstimator):
         thousands and do not depend on the level.
         """
         steps = self._build_steps()
+        self._check_block_count(*steps[:2])
         dtype, device = _dtype_of(steps[0]), _device_of(steps[0])
         dim, A = self._check_problem(system, V, dtype, device)
         H = _hessian_at_origin(V, dim)
@@ -614,6 +709,7 @@ class ROACertifier(BaseEstimator):
                     "and was not confirmed by a fresh run")
                 certificate = self._last_certified(rho)
             else:
+                self.stopped_reason_ = getattr(self.search_, "stopped_reason_", "converged")
                 certificate = self._last_certified(rho)
                 if self.confirm and rho > 0:
                     try:
@@ -630,6 +726,12 @@ class ROACertifier(BaseEstimator):
             self.fit_time_ = time.perf_counter() - t_start
         self.certified_rho_ = float(rho)
         self.certificate_ = certificate
+        failed = [r for r in self.results_ if r.evidence.get("error")]
+        if failed and rho <= 0:
+            warnings.warn(
+                f"No level was certified, and {len(failed)} of {len(self.results_)} levels "
+                f"could not be evaluated; the first: rho = {failed[0].rho:.6g}: "
+                f"{failed[0].reason}", RuntimeWarning, stacklevel=2)
         return self
 
     def _best_certified(self):
@@ -683,6 +785,9 @@ class ROACertifier(BaseEstimator):
         if X.ndim != 2 or X.shape[1] != self.n_features_in_:
             raise ValueError(
                 f"X must have shape (n_samples, {self.n_features_in_}), got {X.shape}")
+        if not np.all(np.isfinite(X)):
+            row = int(np.nonzero(~np.isfinite(X).all(axis=1))[0][0])
+            raise ValueError(f"X must be finite; row {row} is {X[row].tolist()}")
         if self.certified_rho_ <= 0:
             return np.zeros(X.shape[0], dtype=bool)
         dtype = _dtype_of(self.sampler_)
@@ -817,6 +922,25 @@ class ROACertifier(BaseEstimator):
         if not isinstance(est, cls):
             raise ValueError(f"the record holds a {type(est).__name__}, not a {cls.__name__}")
         return est
+
+
+def _call_user(name, fn, x):
+    """``fn(x)``, with a user's error turned into one naming ``name`` and the input."""
+    try:
+        return fn(x)
+    except RoacertError:
+        raise
+    except Exception as exc:
+        what = (f"a {tuple(x.shape)} {x.dtype} batch" if isinstance(x, torch.Tensor)
+                else "the system (the Jacobian at the origin, float64)")
+        hint = ""
+        if "dtype" in str(exc) or "Double" in str(exc) or "Float" in str(exc):
+            hint = (" (roacert evaluates f and V in float64 for the checks at the origin "
+                    "and the counterexamples, and in the sampler's dtype: a "
+                    "torch.nn.Module must accept both, e.g. module.double() and "
+                    "x.to(weight.dtype))")
+        raise SystemShapeError(
+            f"{name} failed on {what}: {type(exc).__name__}: {exc}{hint}") from exc
 
 
 def _identities(system, V):

@@ -47,6 +47,31 @@ def test_nested_params_clone_and_set_params():
     assert "block_maxima__block_size" in full.get_params(deep=True)
 
 
+def test_nested_params_of_default_steps_can_be_set_and_grid_searched(vdp_quad):
+    # ROACertifier() leaves its steps at None (the defaults); a nested parameter
+    # sets the step to its default estimator first, as the README promises
+    cert = ROACertifier().set_params(sampler__temperature=0.1,
+                                     tail_estimator__confidence=0.9, search__rtol=0.05)
+    assert isinstance(cert.sampler, LangevinSampler) and cert.sampler.temperature == 0.1
+    assert cert.sampler.get_params() == LangevinSampler(temperature=0.1).get_params()
+    assert cert.tail_estimator.confidence == 0.9 and cert.search.rtol == 0.05
+    assert cert.block_maxima is None  # untouched steps stay at None
+    assert clone(cert).get_params(deep=True)["sampler__temperature"] == 0.1
+    # a step given with its nested parameter in the same call is not replaced
+    mine = LangevinSampler(n_chains=128)
+    cert = ROACertifier().set_params(sampler=mine, sampler__temperature=0.3)
+    assert cert.sampler is mine and mine.temperature == 0.3 and mine.n_chains == 128
+    with pytest.raises(ValueError, match="Invalid parameter"):
+        ROACertifier().set_params(sampler__no_such_parameter=1)
+    system, V = vdp_quad
+    base = ROACertifier(random_state=0)
+    for params in ParameterGrid({"sampler__n_chains": [256], "sampler__n_steps": [150],
+                                 "sampler__n_polish_steps": [100], "search__rtol": [0.05]}):
+        cert = clone(base).set_params(**params).fit(system, V)
+        assert cert.sampler_.n_chains == 256 and base.sampler is None
+        assert 0.9 * 2.304478 <= cert.certified_rho_ <= 2.304478
+
+
 def test_steps_are_cloned_not_mutated(vdp_quad):
     system, V = vdp_quad
     sampler = LangevinSampler(**FAST)
@@ -108,6 +133,10 @@ def test_predict_and_score(vdp_quad):
     assert 0.40 < kappa <= 0.4719 + 0.03
     with pytest.raises(ValueError):
         cert.predict(X[:, :1])
+    with pytest.raises(ValueError, match="finite; row 1"):
+        cert.predict([[0.1, 0.1], [np.nan, 0.1]])
+    with pytest.raises(ValueError, match="finite"):
+        cert.score([[np.inf, 0.0]], [True])
 
 
 def test_bad_problems_raise_clear_errors():

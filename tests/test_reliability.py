@@ -41,6 +41,13 @@ V2 = QuadraticLyapunov(np.eye(2))
     (STABLE, lambda x: (x ** 2).sum(1) + 1.0, NotPositiveDefiniteError, "vanish"),
     (STABLE, lambda x: x[:, 0] ** 2 - x[:, 1] ** 2, NotPositiveDefiniteError, "positive"),
     (STABLE, lambda x: (x ** 2).sum(1) / (x[:, 0] - 0.1), NonFiniteValueError, "V returned"),
+    # errors inside the user's code name the callable and the batch it failed on
+    (STABLE, lambda x: (x @ torch.eye(3)).sum(1), SystemShapeError,
+     r"V failed on a \(1, 2\) torch.float64 batch: RuntimeError"),
+    (ODESystem(lambda x: (-x).float(), dim=2), V2, SystemShapeError,
+     "returned torch.float32 for a torch.float64 batch"),
+    (ODESystem(lambda x: (-x + x ** 3).detach(), dim=2), V2, SystemShapeError,
+     "does not depend on its input through autograd"),
 ])
 def test_bad_problems_raise_typed_errors(system, V, error, match):
     with pytest.raises(error, match=match) as info:
@@ -63,12 +70,24 @@ def test_invalid_parameters(params):
     (LangevinSampler, dict(n_chains=0)), (LangevinSampler, dict(n_chains=10.5)),
     (LangevinSampler, dict(step_size=-1.0)), (BisectionSearch, dict(rtol=0.0)),
     (BisectionSearch, dict(rho_low=-1.0)), (BlockMaxima, dict(block_size=0)),
+    (LangevinSampler, dict(n_jobs=0)),
 ])
 def test_invalid_step_parameters(step, params):
     name = {LangevinSampler: "sampler", BisectionSearch: "search",
             BlockMaxima: "block_maxima"}[step]
     with pytest.raises(ValueError):
         ROACertifier(**{name: step(**params)}).fit(STABLE, V2)
+
+
+def test_too_few_chains_for_the_tail_bound_are_refused_before_any_level():
+    calls = []
+    cert = ROACertifier(sampler=LangevinSampler(n_chains=79), random_state=0)
+    with pytest.raises(ValueError, match="n_chains >= 80"):
+        cert.fit(ODESystem(lambda x: calls.append(1) or -x, dim=2), V2)
+    assert not calls  # refused before f was evaluated
+    with pytest.raises(ValueError, match="gives 4 block maxima"):
+        ROACertifier(sampler=LangevinSampler(n_chains=64), block_maxima=BlockMaxima(
+            block_size=16)).certify_level(STABLE, V2, 0.5)
 
 
 def test_block_size_larger_than_sample_is_refused():
@@ -117,12 +136,85 @@ def test_keyboard_interrupt_keeps_history_and_reraises():
 
 
 def test_nan_inside_the_region_is_reported():
-    # f is NaN on a ring inside the level set: sampling must stop with a typed error
+    # f is NaN on a ring inside the level set: the level is not certified, and its
+    # reason names the typed error and a state on the ring
     def f(x):
         r2 = (x ** 2).sum(1, keepdim=True)
         bad = (r2 > 0.2) & (r2 < 0.3)
         return torch.where(bad, torch.full_like(x, float("nan")), -x)
 
     system = ODESystem(f, dim=2)
-    with pytest.raises(NonFiniteValueError):
-        _cert(random_state=0).certify_level(system, V2, 0.5)
+    res = _cert(random_state=0).certify_level(system, V2, 0.5)
+    assert res.status == "inconclusive" and res.upper_bound == np.inf
+    assert res.reason.startswith("NonFiniteValueError") and res.evidence["error"]
+    x = np.array([float(v) for v in res.reason.split("x = [")[1].split("]")[0].split()])
+    assert 0.2 <= x @ x <= 0.3
+    # the level below the ring is certified
+    assert _cert(random_state=0).certify_level(system, V2, 0.19).certified
+
+
+def test_levels_past_a_non_finite_f_or_an_unbounded_set_fail_and_the_fit_goes_on():
+    # f is NaN where |x|^2 > 2.5 (the true answer is 2.5 for V = |x|^2), and a
+    # bounded candidate V = 3 (1 - exp(-|x|^2)) has unbounded level sets from 3 on
+    # (the answer is every level below 3: f = -x is globally stable): before, the
+    # first such level ended the fit with an error and lost the certified levels
+    nan_f = ODESystem(lambda x: -x + 0 * torch.sqrt(2.5 - (x ** 2).sum(1, keepdim=True)),
+                      dim=2)
+    cert = _cert(random_state=0).fit(nan_f, V2)
+    assert 2.0 < cert.certified_rho_ <= 2.5
+    failed = cert.history_[cert.history_.reason.str.startswith("NonFiniteValueError")]
+    assert len(failed) and (failed.rho > 2.4).all() and (failed.status == "inconclusive").all()
+
+    def bounded_V(x):
+        return 3 * (1 - torch.exp(-(x ** 2).sum(1)))
+
+    cert = _cert(random_state=0).fit(ODESystem(lambda x: -x, dim=2), bounded_V)
+    assert 2.0 < cert.certified_rho_ < 3.0
+    assert cert.history_.reason.str.startswith("UnboundedLevelSetError").any()
+
+
+def test_a_fit_where_no_level_can_be_evaluated_warns():
+    # f is NaN everywhere but at the origin (its Jacobian there is still -I)
+    def f(x):
+        return -x + torch.where((x == 0).all(1, keepdim=True), 0.0, float("nan"))
+
+    with pytest.warns(RuntimeWarning, match="could not be evaluated"):
+        cert = ROACertifier(sampler=LangevinSampler(**FAST),
+                            search=BisectionSearch(rtol=0.05, max_expansions=3),
+                            random_state=0).fit(ODESystem(f, dim=2), V2)
+    assert cert.certified_rho_ == 0.0 and cert.certificate_ is None
+    assert (cert.history_.status == "inconclusive").all()
+
+
+def test_the_fit_and_check_equilibrium_accept_the_same_offsets():
+    from roacert.systems import check_equilibrium
+
+    for offset, ok in ((5e-10, True), (5e-9, False)):
+        system = ODESystem(lambda x, c=offset: -x + c, dim=2)
+        if ok:
+            check_equilibrium(system)
+            ROACertifier()._check_problem(system, V2, torch.float64, "cpu")
+        else:
+            with pytest.raises(NotAnEquilibriumError):
+                check_equilibrium(system)
+            with pytest.raises(NotAnEquilibriumError):
+                ROACertifier()._check_problem(system, V2, torch.float64, "cpu")
+
+
+def test_a_float32_torch_module_gets_an_error_that_says_what_to_do():
+    class Closed(torch.nn.Module):  # float32 weights, as torch.nn builds them
+        dim = 2
+
+        def __init__(self):
+            super().__init__()
+            self.net = torch.nn.Linear(2, 2, bias=False)
+            with torch.no_grad():
+                self.net.weight.copy_(-torch.eye(2))
+
+        def forward(self, x):
+            return self.net(x)
+
+    for dtype in ("float64", "float32"):
+        cert = ROACertifier(sampler=LangevinSampler(dtype=dtype, **FAST), random_state=0)
+        with pytest.raises(SystemShapeError, match=r"system failed on .*module.double\(\)"):
+            cert.fit(Closed(), V2)

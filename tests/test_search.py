@@ -64,3 +64,21 @@ def test_failed_first_level_bounds_the_bracket(rho_high):
     assert "upper" not in {stage for _, stage in calls}
     assert 0.9999 / 1.01 <= rho <= 0.9999
     assert len(calls) == 9
+
+
+def test_stopped_reason_says_how_the_search_ended():
+    # a threshold: levels <= t are certified
+    def run(t, **kw):
+        search = BisectionSearch(**kw)
+        return search.run(lambda rho, stage: rho <= t), search.stopped_reason_
+
+    rho, why = run(1.7)
+    assert why == "converged" and 1.7 * 0.99 <= rho <= 1.7
+    rho, why = run(float("inf"), max_expansions=5)
+    assert rho == 2.0 ** 5 and "every level up to 32 is certified" in why
+    rho, why = run(float("inf"), rho_low=0.5, rho_high=1.0)
+    assert rho == 1.0 and "rho_high=1 is certified" in why
+    rho, why = run(0.0, max_expansions=3)
+    assert rho == 0.0 and "no level was certified" in why
+    rho, why = run(1.7, max_iter=2)
+    assert rho < 1.7 and "max_iter=2" in why

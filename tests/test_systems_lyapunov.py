@@ -117,7 +117,7 @@ def test_certifier_takes_eigenvalues_only_when_V_does_not_prove_stability(
 
     monkeypatch.setattr(certifier_module, "check_hurwitz", counting)
     system = LinearSystem(np.array([[-1.0, shear], [0.0, -1.0]]))
-    cert = ROACertifier(sampler=LangevinSampler(n_chains=64, n_steps=20, n_polish_steps=20),
+    cert = ROACertifier(sampler=LangevinSampler(n_chains=80, n_steps=20, n_polish_steps=20),
                         search=BisectionSearch(rho_low=0.5, rho_high=1.0, max_iter=1),
                         confirm=False, random_state=0)
     cert.fit(system, QuadraticLyapunov(np.eye(2)))

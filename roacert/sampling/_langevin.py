@@ -374,6 +374,9 @@ class LangevinSampler(BaseEstimator):
             If a start ray or a chain's ray does not cross ``V = rho``.
         """
         self._validate_params()
+        if self.n_jobs == 0:
+            raise ValueError("n_jobs=0 runs nothing: use None or 1 (serial), a positive "
+                             "number of workers, or -1 for all cores (joblib's convention).")
         sizes = self.chunk_sizes(region.dim)
         rng = check_random_state(self.random_state)
         seeds = rng.randint(np.iinfo(np.int32).max, size=len(sizes))

@@ -44,6 +44,15 @@ class BisectionSearch(BaseEstimator):
         Factor of the downward search for a first certified level.
     max_expansions : int, default=30
         Largest number of upward or downward bracketing steps.
+
+    Attributes
+    ----------
+    stopped_reason_ : str
+        How the last :meth:`run` ended: ``"converged"`` (the bracket is within
+        ``rtol``), or a sentence when it ended otherwise: ``rho_high`` certified
+        (the largest certified level may be larger), the upward growth spent
+        without a failing level, the downward search spent without a certified
+        one, or ``max_iter`` bisection steps spent.
     """
 
     _parameter_constraints = {
@@ -98,6 +107,7 @@ class BisectionSearch(BaseEstimator):
         lo = self.initial_level if self.rho_low is None else self.rho_low
         if self.rho_high is not None:
             lo = min(lo, self.rho_high / self.growth)
+        self.stopped_reason_ = "converged"
         failed = None
         for _ in range(self.max_expansions):
             if certify(lo, "lower"):
@@ -105,6 +115,9 @@ class BisectionSearch(BaseEstimator):
             failed = lo
             lo /= self.shrink
         else:
+            self.stopped_reason_ = (
+                f"no level was certified down to {failed:.3g} (max_expansions="
+                f"{self.max_expansions} divisions by shrink={self.shrink:g})")
             return 0.0
 
         if failed is not None:
@@ -114,6 +127,9 @@ class BisectionSearch(BaseEstimator):
         elif self.rho_high is not None:
             hi = self.rho_high
             if certify(hi, "upper"):
+                self.stopped_reason_ = (
+                    f"rho_high={hi:.6g} is certified: the largest certified level may be "
+                    "larger")
                 return hi
         else:
             hi = lo * self.growth
@@ -122,6 +138,10 @@ class BisectionSearch(BaseEstimator):
                     break
                 lo, hi = hi, hi * self.growth
             else:
+                self.stopped_reason_ = (
+                    f"every level up to {lo:.6g} is certified (max_expansions="
+                    f"{self.max_expansions} multiplications by growth={self.growth:g}): the "
+                    "largest certified level may be larger")
                 return lo
 
         for _ in range(self.max_iter):
@@ -132,4 +152,9 @@ class BisectionSearch(BaseEstimator):
                 lo = mid
             else:
                 hi = mid
+        else:
+            if hi - lo > self.rtol * lo:
+                self.stopped_reason_ = (
+                    f"max_iter={self.max_iter} bisection steps spent: the bracket "
+                    f"[{lo:.6g}, {hi:.6g}] is wider than rtol={self.rtol:g}")
         return lo

@@ -51,14 +51,19 @@ def jacobian_at_origin(system, dtype=torch.float64):
     return A.detach().cpu().numpy().astype(np.float64).reshape(dim, dim)
 
 
-def check_equilibrium(system, atol=1e-8, dtype=torch.float64):
+# Largest accepted max_i |f_i(0)| (float64): the fit's check and the public one
+EQUILIBRIUM_ATOL = 1e-9
+
+
+def check_equilibrium(system, atol=EQUILIBRIUM_ATOL, dtype=torch.float64):
     """Check that the origin is an equilibrium, ``f(0) = 0``.
 
     Parameters
     ----------
     system : callable with attribute ``dim``
-    atol : float, default=1e-8
-        Largest accepted ``max_i |f_i(0)|``.
+    atol : float, default=1e-9
+        Largest accepted ``max_i |f_i(0)|`` (the tolerance of
+        :meth:`ROACertifier.fit`'s own check).
     dtype : torch.dtype, default=torch.float64
 
     Returns
