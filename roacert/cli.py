@@ -9,7 +9,10 @@ Three commands:
     Certifies the system and candidate defined in the Python file ``SPEC``: it must
     define ``system`` (a callable with an int attribute ``dim``) and ``V``; it may
     define ``rho_low`` and ``rho_high`` (the search bracket) and ``certifier`` (a
-    :class:`~roacert.ROACertifier` whose parameters the options then override).
+    :class:`~roacert.ROACertifier` whose parameters the options then override). Only
+    what is given overrides: an option left out, or a bracket end the spec leaves
+    out, keeps the spec certifier's own value (``--seed`` defaults to the spec
+    certifier's ``random_state``, else 0).
 ``roacert benchmark {vdp,scalability,coverage}``
     Runs ``benchmarks/vdp_tightness.py``, ``scalability.py`` or ``coverage.py`` of a
     source checkout; arguments after the name are passed to the script.
@@ -19,6 +22,13 @@ the JSON audit record of the certificate.
 
 Exit codes: 0 when a positive level was certified, 1 when none was, 2 on a usage
 or input error (for ``benchmark``: the script's own exit code, 2 when it is missing).
+
+Errors are one line ``roacert: error: ...`` on standard error, exit code 2: usage
+errors, roacert's own errors (:mod:`roacert.exceptions`) and any exception raised
+while evaluating the spec's ``system`` or ``V`` (named with its type and text). Any
+other exception is reported the same way, with its type and text, marked as
+unexpected (possibly a bug in roacert). ``--debug``, or the environment variable
+``ROACERT_DEBUG`` set to anything but ``""`` or ``0``, also prints the traceback.
 """
 
 from __future__ import annotations
@@ -30,6 +40,7 @@ import os
 import runpy
 import subprocess
 import sys
+import traceback
 from pathlib import Path
 
 __all__ = ["main", "build_parser"]
@@ -49,6 +60,10 @@ class CLIError(Exception):
     """A usage or input error: printed as one line, exit code 2."""
 
 
+class _UserCodeError(CLIError):
+    """An exception raised while evaluating the spec's system or candidate."""
+
+
 # ----------------------------------------------------------------------------- helpers
 def _build_certifier(args, base=None, rho_low=None, rho_high=None):
     """A certifier from a spec's own (or the default) and the command-line options."""
@@ -57,7 +72,12 @@ def _build_certifier(args, base=None, rho_low=None, rho_high=None):
     from roacert import BisectionSearch, LangevinSampler, ROACertifier
 
     cert = clone(base) if base is not None else ROACertifier()
-    params = {"random_state": args.seed, "verbose": 0 if args.quiet else 1}
+    # only what was given overrides the spec certifier's own parameters
+    params = {"verbose": 0 if args.quiet else 1}
+    if args.seed is not None:
+        params["random_state"] = args.seed
+    elif cert.get_params()["random_state"] is None:
+        params["random_state"] = 0
     if args.confidence is not None:
         params["confidence"] = args.confidence
     if args.max_time is not None:
@@ -75,10 +95,12 @@ def _build_certifier(args, base=None, rho_low=None, rho_high=None):
     if args.chains is not None:
         sampler.set_params(n_chains=args.chains)
     params["sampler"] = sampler
-    if rho_low is not None or rho_high is not None:
+    bracket = {name: value for name, value in (("rho_low", rho_low), ("rho_high", rho_high))
+               if value is not None}
+    if bracket:
         search = cert.get_params()["search"]
         search = clone(search) if search is not None else BisectionSearch()
-        search.set_params(rho_low=rho_low, rho_high=rho_high)
+        search.set_params(**bracket)
         params["search"] = search
     return cert.set_params(**params)
 
@@ -96,10 +118,52 @@ def _check_device(device):
         raise CLIError(f"--device {device!r}: CUDA is not available on this machine")
 
 
-def _fit(cert, system, V):
-    """Fit with the progress lines on standard error (stdout stays clean for --json)."""
+def _fit(cert, system, V, spec=None):
+    """Fit with the progress lines on standard error (stdout stays clean for --json).
+
+    With ``spec`` (the path of the spec file), an exception other than roacert's own
+    that was raised inside the spec's ``system`` or ``V`` (a frame of theirs, or of
+    code in the spec file, is in its traceback) becomes a :class:`_UserCodeError`.
+    """
+    from roacert.exceptions import RoacertError
+
     with contextlib.redirect_stdout(sys.stderr):
-        return cert.fit(system, V)
+        try:
+            return cert.fit(system, V)
+        except RoacertError:
+            raise
+        except Exception as exc:
+            if spec is None or not _raised_in_user_code(exc, (system, V), spec):
+                raise
+            raise _UserCodeError(
+                f"evaluating the spec's system or V failed: {_describe(exc)}") from exc
+
+
+def _raised_in_user_code(exc, objects, spec):
+    """Whether a frame of ``objects`` (as ``self`` or their code) or of ``spec`` raised."""
+    spec = os.path.realpath(spec)
+    codes = [getattr(obj, "__code__", None) for obj in objects]
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        seen.add(id(exc))
+        tb = exc.__traceback__
+        while tb is not None:
+            frame = tb.tb_frame
+            code = frame.f_code
+            if code in codes or os.path.realpath(code.co_filename) == spec:
+                return True
+            this = frame.f_locals.get("self", None)
+            if this is not None and any(this is obj for obj in objects):
+                return True
+            tb = tb.tb_next
+        exc = exc.__cause__ or exc.__context__
+    return False
+
+
+def _describe(exc):
+    """``Type: text`` of an exception, on one line."""
+    text = " ".join(str(exc).split())
+    return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
 
 
 def _record(cert):
@@ -137,7 +201,7 @@ def _summary_lines(cert, exact=None):
             lines.append(f"last level tried: rho = {last.rho:.6g}, {last.status}: {last.reason}")
     stopped = getattr(cert, "stopped_reason_", "converged")
     if stopped != "converged":
-        lines.append(f"stopped early: {stopped}")
+        lines.append(f"search ended: {stopped}")
     lines.append(f"{len(cert.results_)} levels tried in {cert.fit_time_:.1f} s")
     return lines
 
@@ -236,7 +300,7 @@ def _certify(args):
     cert = _build_certifier(args, ns.get("certifier"), ns.get("rho_low"), ns.get("rho_high"))
     out = _out_dir(args.out)
     stem = Path(args.spec).stem
-    cert = _fit(cert, ns["system"], ns["V"])
+    cert = _fit(cert, ns["system"], ns["V"], spec=args.spec)
     record_path = _write_record(cert, os.path.join(out, f"{stem}_certificate.json"))
     fig_path = None
     if getattr(ns["system"], "dim", None) == 2 and not args.no_figure:
@@ -282,7 +346,8 @@ def _looks(text):
 def _common(p, *, out_help):
     p.add_argument("--confidence", type=float, default=None,
                    help="confidence of each level's upper bound (default 0.99)")
-    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--seed", type=int, default=None,
+                   help="random seed (default: a spec certifier's random_state, else 0)")
     p.add_argument("--device", default=None, help='torch device of the chains, e.g. "cuda"')
     p.add_argument("--max-time", type=float, default=None, dest="max_time",
                    help="wall-time budget in seconds; the best level so far is reported")
@@ -292,11 +357,14 @@ def _common(p, *, out_help):
                    help='sequential looks per level: an int >= 1 or "auto" (the default: '
                         "2 from 50 dimensions)")
     p.add_argument("--warm-start", action="store_true", dest="warm_start",
-                   help="start part of each search level's chains from the previous level's")
+                   help="start part of each search level's chains from the previous "
+                        "level's states (ROACertifier(warm_start=True))")
     p.add_argument("--out", default=".", help=out_help)
     p.add_argument("--json", action="store_true",
                    help="print the JSON audit record on standard output")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
+    p.add_argument("--debug", action="store_true",
+                   help="also print the traceback of an error (or set ROACERT_DEBUG=1)")
 
 
 def build_parser():
@@ -363,18 +431,33 @@ def main(argv=None):
         args = parser.parse_args(argv)
     except SystemExit as exc:  # argparse: --help / --version exit 0, errors exit 2
         return EXIT_ERROR if exc.code else 0
+    from roacert.exceptions import RoacertError
+
     try:
         _validate(args)
         return args.func(args)
-    except CLIError as exc:
-        print(f"roacert: error: {exc}", file=sys.stderr)
-        return EXIT_ERROR
-    except (ValueError, TypeError) as exc:
-        print(f"roacert: error: {type(exc).__name__}: {exc}", file=sys.stderr)
-        return EXIT_ERROR
     except KeyboardInterrupt:
         print("roacert: interrupted", file=sys.stderr)
         return 130
+    except CLIError as exc:
+        error, message = exc, " ".join(str(exc).split())
+        if isinstance(exc, _UserCodeError) and not _debug(args):
+            message += " (--debug shows the traceback)"
+    except (RoacertError, ValueError, TypeError) as exc:
+        error, message = exc, _describe(exc)
+    except Exception as exc:  # not an input error we know of: say so, never silently
+        error, message = exc, (f"{_describe(exc)} (unexpected: possibly a bug in roacert"
+                               f"{'' if _debug(args) else '; --debug shows the traceback'})")
+    if _debug(args):
+        traceback.print_exception(error, file=sys.stderr)
+    print(f"roacert: error: {message}", file=sys.stderr)
+    return EXIT_ERROR
+
+
+def _debug(args):
+    """``--debug`` given, or ``ROACERT_DEBUG`` set to anything but ``""`` or ``0``."""
+    return bool(getattr(args, "debug", False)) or os.environ.get(
+        "ROACERT_DEBUG", "") not in ("", "0")
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -161,3 +161,183 @@ def test_looks_and_warm_start_options_reach_the_certifier():
     args.looks, args.warm_start = None, False
     cert = cli._build_certifier(args)
     assert cert.looks == "auto" and cert.warm_start is False
+
+
+SPEC_KEEPS_CERTIFIER = """
+import numpy as np
+from roacert import BisectionSearch, ROACertifier
+from roacert.lyapunov import QuadraticLyapunov
+from roacert.systems import ODESystem
+
+system = ODESystem(lambda x: -x - x**3, dim=2, name="cubic decay")
+V = QuadraticLyapunov(np.eye(2))
+certifier = ROACertifier(search=BisectionSearch(rho_low=0.5, rtol=0.05), random_state=7)
+rho_high = 2.0
+"""
+
+SPEC_WRONG_DIM_V = """
+import numpy as np
+from roacert.lyapunov import QuadraticLyapunov
+from roacert.systems import ODESystem
+
+system = ODESystem(lambda x: -x - x**3, dim=2)
+V = QuadraticLyapunov(np.eye(3))  # a 3-D candidate for a 2-D system
+"""
+
+SPEC_NAN_V = """
+import torch
+from roacert.systems import ODESystem
+
+system = ODESystem(lambda x: -x - x**3, dim=2)
+
+def V(x):  # 0 at the origin, NaN everywhere else
+    r = (x**2).sum(dim=-1)
+    return torch.where(r > 0, torch.nan, r)
+"""
+
+SPEC_FLOAT32_MODULE = """
+import numpy as np
+import torch
+from roacert.lyapunov import QuadraticLyapunov
+
+class Net(torch.nn.Module):
+    dim = 2
+
+    def __init__(self):
+        super().__init__()
+        self.lin = torch.nn.Linear(2, 2, bias=False)  # float32 weights
+
+    def forward(self, x):
+        return self.lin(x)
+
+system = Net()
+V = QuadraticLyapunov(np.eye(2))
+"""
+
+SPEC_RAISES_FAR = """
+import numpy as np
+from roacert.lyapunov import QuadraticLyapunov
+from roacert.systems import ODESystem
+
+def f(x):  # fine at the origin and its probes, raises where the chains go
+    if bool((x.abs() > 0.5).any()):
+        raise RuntimeError("f is undefined beyond 0.5")
+    return -x - x**3
+
+system = ODESystem(f, dim=2)
+V = QuadraticLyapunov(np.eye(2))
+"""
+
+
+def _one_error_line(err):
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert lines[0].startswith("roacert: error: ")
+    assert "Traceback" not in err
+    return lines[0]
+
+
+@pytest.mark.parametrize("text, message", [
+    (SPEC_WRONG_DIM_V, "RuntimeError: mat1 and mat2 shapes cannot be multiplied"),
+    (SPEC_NAN_V, "NonFiniteValueError: V returned"),
+    (SPEC_FLOAT32_MODULE, "RuntimeError: expected m1 and m2 to have the same dtype"),
+], ids=["wrong-dim-V", "nan-V", "float32-module"])
+def test_input_errors_in_system_or_v_exit_2_with_one_line(tmp_path, capsys, monkeypatch,
+                                                          text, message):
+    monkeypatch.delenv("ROACERT_DEBUG", raising=False)
+    code = cli.main(["certify", _spec(tmp_path, text), "--chains", "128", "--confidence",
+                     "0.9", "--quiet", "--no-figure", "--out", str(tmp_path)])
+    assert code == 2
+    assert message in _one_error_line(capsys.readouterr().err)
+
+
+def test_roacert_error_from_the_fit_exits_2(tmp_path, capsys, monkeypatch):
+    from roacert import ROACertifier
+    from roacert.exceptions import NonFiniteValueError
+
+    def fit(self, system, V):
+        raise NonFiniteValueError("f is NaN at x = [0.5 0.5]")
+
+    monkeypatch.delenv("ROACERT_DEBUG", raising=False)
+    monkeypatch.setattr(ROACertifier, "fit", fit)
+    code = cli.main(["certify", _spec(tmp_path, SPEC_OK), "--quiet", "--out", str(tmp_path)])
+    assert code == 2
+    line = _one_error_line(capsys.readouterr().err)
+    assert line == "roacert: error: NonFiniteValueError: f is NaN at x = [0.5 0.5]"
+
+
+def test_unexpected_error_exits_2_named_as_unexpected(tmp_path, capsys, monkeypatch):
+    from roacert import ROACertifier
+
+    def fit(self, system, V):  # not the spec's code: not blamed on the input
+        raise RuntimeError("internal boom")
+
+    monkeypatch.delenv("ROACERT_DEBUG", raising=False)
+    monkeypatch.setattr(ROACertifier, "fit", fit)
+    code = cli.main(["certify", _spec(tmp_path, SPEC_OK), "--quiet", "--out", str(tmp_path)])
+    assert code == 2
+    line = _one_error_line(capsys.readouterr().err)
+    assert "RuntimeError: internal boom" in line
+    assert "unexpected" in line and "system or V" not in line
+
+
+def test_error_inside_the_specs_system_during_sampling_exits_2(tmp_path, capsys,
+                                                               monkeypatch):
+    monkeypatch.delenv("ROACERT_DEBUG", raising=False)
+    code = cli.main(["certify", _spec(tmp_path, SPEC_RAISES_FAR), "--chains", "128",
+                     "--confidence", "0.9", "--quiet", "--no-figure", "--out", str(tmp_path)])
+    assert code == 2
+    line = _one_error_line(capsys.readouterr().err)
+    assert "evaluating the spec's system or V failed: RuntimeError: f is undefined" in line
+
+
+@pytest.mark.parametrize("how", ["flag", "env"])
+def test_debug_prints_the_traceback(tmp_path, capsys, monkeypatch, how):
+    argv = ["certify", _spec(tmp_path, SPEC_RAISES_FAR), "--chains", "128", "--confidence",
+            "0.9", "--quiet", "--no-figure", "--out", str(tmp_path)]
+    if how == "flag":
+        monkeypatch.delenv("ROACERT_DEBUG", raising=False)
+        argv.append("--debug")
+    else:
+        monkeypatch.setenv("ROACERT_DEBUG", "1")
+    assert cli.main(argv) == 2
+    err = capsys.readouterr().err
+    assert "Traceback" in err and 'raise RuntimeError("f is undefined' in err
+    last = err.strip().splitlines()[-1]
+    assert last.startswith("roacert: error: ") and "f is undefined beyond 0.5" in last
+
+
+def test_certify_keeps_the_spec_certifiers_parameters(tmp_path, capsys):
+    spec = _spec(tmp_path, SPEC_KEEPS_CERTIFIER)
+    argv = ["certify", spec, "--chains", "128", "--confidence", "0.9", "--json", "--quiet",
+            "--no-figure", "--out", str(tmp_path)]
+    assert cli.main(argv) == 0
+    params = json.loads(capsys.readouterr().out)["params"]["params"]
+    assert params["random_state"] == 7  # --seed not given: the spec's own
+    search = params["search"]["params"]
+    assert (search["rho_low"], search["rho_high"], search["rtol"]) == (0.5, 2.0, 0.05)
+    assert params["sampler"]["params"]["n_chains"] == 128
+    assert cli.main(argv + ["--seed", "3"]) == 0  # a given --seed overrides
+    assert json.loads(capsys.readouterr().out)["params"]["params"]["random_state"] == 3
+
+
+def test_seed_default_is_the_spec_certifiers_else_0():
+    from roacert import BisectionSearch, ROACertifier
+
+    args = cli.build_parser().parse_args(["demo"])
+    assert args.seed is None
+    assert cli._build_certifier(args).random_state == 0  # demo: seed 0 as before
+    base = ROACertifier(random_state=7, warm_start=True, confidence=0.95,
+                        search=BisectionSearch(rho_high=3.0))
+    cert = cli._build_certifier(args, base, rho_low=0.25)
+    assert cert.random_state == 7 and cert.warm_start is True and cert.confidence == 0.95
+    assert (cert.search.rho_low, cert.search.rho_high) == (0.25, 3.0)
+    assert cli._build_certifier(args, ROACertifier()).random_state == 0
+    args.seed = 5
+    assert cli._build_certifier(args, base).random_state == 5
+
+
+def test_warm_start_help_is_complete(capsys):
+    assert cli.main(["certify", "--help"]) == 0
+    text = " ".join(capsys.readouterr().out.split())
+    assert "from the previous level's states (ROACertifier(warm_start=True))" in text
