@@ -147,6 +147,10 @@ class LevelResult:
         Holds the level, status, reason, bound, the largest observed value, and
         every scalar entry of ``tail`` and ``evidence`` (evidence keys that clash
         with tail keys get an ``evidence_`` prefix).
+
+        Returns
+        -------
+        row : dict of str to scalar
         """
         row = {
             "rho": self.rho, "stage": self.stage, "status": self.status,
@@ -169,7 +173,14 @@ class LevelResult:
         return row
 
     def to_dict(self):
-        """All fields as JSON-serialisable Python values."""
+        """All fields as JSON-serialisable Python values.
+
+        Returns
+        -------
+        record : dict
+            Every field of the dataclass; arrays become lists, NumPy scalars
+            Python numbers.
+        """
         from roacert._record import to_jsonable
 
         out = {name: getattr(self, name) for name in self.__dataclass_fields__}

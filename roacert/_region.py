@@ -138,10 +138,24 @@ def preconditioner(V, dim, hessian="compute"):
     """Whitening matrix ``T`` (numpy, float64) with ``x = T @ y``.
 
     ``T = L^{-T}`` where ``L L^T = H / 2`` and ``H`` is the Hessian of ``V`` at the
-    origin. The identity is returned when the Hessian is not available or not
-    positive definite (then ``V`` is not locally quadratic and whitening does not
-    apply). ``hessian`` passes an already computed Hessian (or ``None``: not
-    available).
+    origin, so that ``V`` is ``|y|^2`` to second order. The identity is returned
+    when the Hessian is not available or not positive definite (then ``V`` is not
+    locally quadratic and whitening does not apply).
+
+    Parameters
+    ----------
+    V : callable
+        Lyapunov candidate, ``(batch, dim) -> (batch,)``.
+    dim : int
+        State dimension.
+    hessian : "compute", ndarray of shape (dim, dim) or None, default="compute"
+        An already computed Hessian of ``V`` at the origin, ``None`` for "not
+        available", or ``"compute"`` to take it by autograd.
+
+    Returns
+    -------
+    T : ndarray of shape (dim, dim)
+        Upper triangular; pass it as ``Region(..., transform=T)``.
     """
     H = _hessian_at_origin(V, dim) if isinstance(hessian, str) else hessian
     if H is None or not np.all(np.isfinite(H)):

@@ -38,7 +38,28 @@ __all__ = [
 
 
 def pencil_max(M, P):
-    """``lambda_max(M^T P + P M, P)``: the exact supremum of ``Vdot / V``."""
+    """``lambda_max(M^T P + P M, P)``: the exact supremum of ``Vdot / V``.
+
+    Parameters
+    ----------
+    M : array-like of shape (n, n)
+        Matrix of the linear system ``dx/dt = M x``.
+    P : array-like of shape (n, n)
+        Symmetric positive definite matrix of ``V(x) = x^T P x``.
+
+    Returns
+    -------
+    ratio_max : float
+        Largest generalized eigenvalue of the pencil ``(M^T P + P M, P)``: the
+        supremum of ``Vdot / V`` over ``x != 0`` (attained along its eigenvector).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from roacert.ground_truth import pencil_max
+    >>> pencil_max(-np.eye(2), np.eye(2))
+    -2.0
+    """
     M = np.asarray(M, dtype=float)
     P = np.asarray(P, dtype=float)
     W = M.T @ P + P @ M
@@ -63,7 +84,19 @@ class LinearQuadraticCase:
     ratio_max: float
 
     def exact(self, region, rho=1.0):
-        """Exact supremum of the monitored quantity at level ``rho``."""
+        """Exact supremum of the monitored quantity at level ``rho``.
+
+        Parameters
+        ----------
+        region : {"sublevel", "boundary"}
+            ``"sublevel"``: ``sup Vdot / V`` on ``{0 < V <= rho}``;
+            ``"boundary"``: ``max Vdot`` on ``{V = rho}``.
+        rho : float, default=1.0
+
+        Returns
+        -------
+        value : float
+        """
         return self.ratio_max if region == "sublevel" else rho * self.ratio_max
 
 
@@ -72,6 +105,28 @@ def linear_quadratic_case(n, random_state=None):
 
     ``Q = B B^T / n + 0.1 I`` with Gaussian ``B``, so the candidate is not the
     trivial ``Q = I`` one.
+
+    Parameters
+    ----------
+    n : int
+        State dimension.
+    random_state : None, int or numpy.random.RandomState, default=None
+        Seeds the system (:meth:`LinearSystem.random_dense
+        <roacert.systems.LinearSystem.random_dense>`) and ``Q``.
+
+    Returns
+    -------
+    case : LinearQuadraticCase
+        The system, the candidate and the exact supremum ``ratio_max`` of
+        ``Vdot / V`` (every level is certifiable: the set is invariant at all
+        scales).
+
+    Examples
+    --------
+    >>> from roacert.ground_truth import linear_quadratic_case
+    >>> case = linear_quadratic_case(4, random_state=0)
+    >>> bool(case.ratio_max < 0)
+    True
     """
     rng = check_random_state(random_state)
     system = LinearSystem.random_dense(n, random_state=rng.randint(2**31 - 1))
@@ -99,7 +154,21 @@ class SeparableCubicCase:
     rho_star: float
 
     def exact(self, region, rho):
-        """Exact supremum of the monitored quantity at level ``rho``."""
+        """Exact supremum of the monitored quantity at level ``rho``.
+
+        Parameters
+        ----------
+        region : {"sublevel", "boundary"}
+            ``"sublevel"``: ``sup Vdot / V`` on ``{0 < V <= rho}``, that is
+            ``2 max_i(b_i rho - a_i)``; ``"boundary"``: ``max Vdot`` on
+            ``{V = rho}``, that is ``2 max_i(b_i rho^2 - a_i rho)``.
+        rho : float
+
+        Returns
+        -------
+        value : float
+            Negative exactly when ``rho < rho_star``.
+        """
         a, b = self.system.a, self.system.b
         if region == "sublevel":
             return float(2.0 * np.max(b * rho - a))
@@ -109,8 +178,26 @@ class SeparableCubicCase:
 def separable_cubic_case(n, random_state=None, **kwargs):
     """Random :class:`~roacert.systems.SeparableCubic` of dimension ``n`` with ``V = |x|^2``.
 
-    Extra keyword arguments go to :meth:`SeparableCubic.random
-    <roacert.systems.SeparableCubic.random>`.
+    Parameters
+    ----------
+    n : int
+        State dimension.
+    random_state : None, int or numpy.random.RandomState, default=None
+        Seeds the coefficients and the rotation.
+    **kwargs
+        Go to :meth:`SeparableCubic.random <roacert.systems.SeparableCubic.random>`.
+
+    Returns
+    -------
+    case : SeparableCubicCase
+        The system, ``V = |x|^2`` and the exact largest level ``rho_star``.
+
+    Examples
+    --------
+    >>> from roacert.ground_truth import separable_cubic_case
+    >>> case = separable_cubic_case(3, random_state=0)
+    >>> bool(case.exact("sublevel", 0.9 * case.rho_star) < 0)
+    True
     """
     system = SeparableCubic.random(n, random_state=random_state, **kwargs)
     V = QuadraticLyapunov(np.eye(n))

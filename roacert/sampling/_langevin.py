@@ -245,7 +245,7 @@ class LangevinSampler(BaseEstimator):
     --------
     >>> import torch
     >>> from roacert import LangevinSampler
-    >>> from roacert._region import Region, preconditioner
+    >>> from roacert.sampling import Region, preconditioner
     >>> from roacert.ground_truth import linear_quadratic_case
     >>> case = linear_quadratic_case(5, random_state=0)
     >>> region = Region(case.system, case.V, 1.0, transform=preconditioner(case.V, 5))
