@@ -19,6 +19,15 @@ Four studies, each printed as a table:
     systems (exact ``sup Vdot/V`` from the pencil) and rotated separable cubic systems
     (exact value at a coordinate vertex), repeated over seeds; then
     :meth:`ROACertifier.fit` on the separable case against ``rho_star``.
+``basins``
+    What the bound cannot see: chain results from two basins, the upper one (the
+    true endpoint, 0) reached by a share ``p`` of the chains, the lower one 0.01
+    below, each with a dither-like spread (``1e-6 chi2_10``), 1024 chains, blocks
+    of 8, the order-statistic bound with ``a = 11/2`` at 0.99. Coverage follows
+    ``1 - (1 - p)^n``, the probability that some chain reaches the upper basin,
+    not the nominal level: the bound is about the basins the chains found (the
+    evidence's ``escape_mass``, ``ln(1/delta) / n``, says how small an unseen
+    share can be).
 ``timing``
     Time per level of the default bound + goodness of fit at 100 blocks and
     confidence 0.9999 (target <= 1 s).
@@ -374,6 +383,27 @@ def e2e_study(quick, seeds):
 # ---------------------------------------------------------------------------
 
 
+def basins_study(reps, seed=3, n=1024, block=8, conf=0.99, d=10):
+    rng = np.random.default_rng(seed)
+    print(f"{'p (share of chains in the top basin)':>36} {'coverage':>9} {'CP95 interval':>15} "
+          f"{'1-(1-p)^n':>10}")
+    for hits_expected in (1, 3, 10):
+        p = hits_expected / n
+        covered = 0
+        for _ in range(reps):
+            top = rng.uniform(size=n) < p
+            v = np.where(top, 0.0, -0.01) - 1e-6 * rng.chisquare(d, n)
+            m = v[: n // block * block].reshape(-1, block).max(axis=1)
+            b = order_statistic_bound(m, conf, k=default_k(m.size), tail_exponent=(d + 1) / 2,
+                                      allow_atoms=True).value
+            covered += b >= 0.0
+        lo, hi = clopper_pearson(covered, reps)
+        print(f"{f'{hits_expected}/{n}':>36} {covered / reps:>9.3f} [{lo:.3f}, {hi:.3f}] "
+              f"{1 - (1 - p) ** n:>10.3f}")
+    print(f"nominal {conf}; escape_mass at delta = 1e-4: ln(1e4)/{n} = {math.log(1e4) / n:.4f} "
+          f"= {math.log(1e4):.1f}/{n} chains")
+
+
 def timing_study(repeats=5):
     print(f"{'xi':>5} {'n':>4} {'conf':>7} {'n_gof':>5} {'s/level (median)':>16} "
           f"{'s (max)':>8}   [{load()}]")
@@ -390,8 +420,9 @@ def timing_study(repeats=5):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="small repetitions (minutes)")
-    ap.add_argument("--only", nargs="+", choices=["synthetic", "gof", "e2e", "timing"],
-                    default=["synthetic", "gof", "e2e", "timing"])
+    ap.add_argument("--only", nargs="+",
+                    choices=["synthetic", "gof", "e2e", "basins", "timing"],
+                    default=["synthetic", "gof", "e2e", "basins", "timing"])
     ap.add_argument("--reps", type=int, default=None, help="repetitions of synthetic/gof")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--methods", nargs="+", choices=SYNTHETIC_METHODS,
@@ -428,6 +459,12 @@ def main(argv=None):
         print(f"\n## (c) End to end on ground truth  [{load()}]")
         t0 = time.perf_counter()
         e2e_study(q, seeds=3 if q else 10)
+        print(f"# {time.perf_counter() - t0:.0f} s  [{load()}]")
+    if "basins" in args.only:
+        reps = args.reps or (500 if q else 2000)
+        print(f"\n## (d) A basin the chains rarely reach: {reps} repetitions  [{load()}]")
+        t0 = time.perf_counter()
+        basins_study(reps)
         print(f"# {time.perf_counter() - t0:.0f} s  [{load()}]")
 
 

@@ -117,8 +117,14 @@ class LevelResult:
         Wall time of this level.
     maxima : ndarray of shape (n_blocks,) or None
         The block maxima the tail estimator was fitted to (``None`` after a
-        counterexample); e.g. ``roacert.plotting.plot_tail_diagnostics(res.maxima,
-        ...)``.
+        counterexample). To look at them as the certifier did, pass an estimator
+        fitted with the searched set's dimension (the state dimension ``d`` for
+        ``region="sublevel"``, ``d - 1`` on the boundary) and the level's test
+        confidence: ``est = GEVTailEstimator(confidence=res.tail["test_confidence"]
+        ).fit(res.maxima, dimension=d)``, then
+        ``roacert.plotting.plot_tail_diagnostics(res.maxima, est)``; without an
+        estimator the panels show a GEV-only fit, whose bound is not the
+        certificate's.
     """
 
     rho: float
@@ -221,7 +227,13 @@ class ROACertifier(BaseEstimator):
     confirm : bool, default=True
         Re-certify the level found by the search with fresh, independent chains
         and report that test. The level was chosen by looking at the data of the
-        search; the confirmation's error probability is that of one test.
+        search; the confirmation tries at most 3 candidate levels from the top,
+        each at confidence ``1 - (1 - confidence) / 3`` (Bonferroni), so the
+        probability that it confirms a wrong level is at most ``1 - confidence``
+        whatever the search saw. With ``confirm=False`` the level is the largest
+        one the search certified: each level's test has error at most
+        ``1 - confidence``, but the search tests several, so the chosen one's is
+        not bounded by it.
     looks : int or "auto", default="auto"
         Sequential early stopping within a level. With ``looks = k > 1`` the
         sampler's chains run in ``k`` groups, each look holding four times the
@@ -297,12 +309,17 @@ class ROACertifier(BaseEstimator):
     bound with the structural tail exponent ``(d + 1) / 2`` (the GEV fit, its
     profile-likelihood bound and goodness of fit are reported beside it). It holds
     with the stated confidence under three assumptions: the chain results are
-    independent (they are by construction), their maxima lie in the domain of
-    attraction of a GEV law with a finite endpoint (tested by a calibrated
-    goodness-of-fit test, not proved; the bounds' calibration is asymptotic), and
-    the chains reach the basin of the global maximum (not checkable; see the
-    coverage evidence in each result). A thin region where ``Vdot > 0`` that no
-    chain visits is invisible to every statistic.
+    independent (nearly, by construction: they are exchangeable, sharing two
+    scale estimates and the polishing's stopping step within a chunk), the law of
+    one chain's result has a power tail of exponent at most ``(d + 1) / 2`` below
+    its endpoint, down to the top block maxima (assumed from the smoothness of
+    ``f`` and ``V``, not tested: the goodness of fit tests the GEV model, which
+    this bound does not use; the calibration is asymptotic), and the chains reach
+    the basin of the global maximum with a share well above
+    ``escape_mass = ln(1e4) / n_chains`` (not checkable; see the coverage evidence
+    in each result). A thin region where ``Vdot > 0`` that no chain visits is
+    invisible to every statistic; a basin that a share ``p`` of the chains reaches
+    is missed with probability ``(1 - p)^n_chains``.
 
     In the sublevel formulation the core ``{V < 1e-6 rho}`` is not sampled
     directly: there ``Vdot / V`` tends to the value of the linearization, which
@@ -488,22 +505,30 @@ class ROACertifier(BaseEstimator):
                         if round(n * fr) >= _MIN_LOOK_BLOCKS * int(block)} | {int(n)})
         return sizes if len(sizes) > 1 else None
 
-    def _certify(self, rho, steps, geometry, seed, stage, warm=None):
+    def _certify(self, rho, steps, geometry, seed, stage, warm=None, tests=1):
         """One level: ``(LevelResult, chain states)``; ``warm`` is ``(states, rho)``.
 
         ``geometry`` is the level-independent :class:`Region` of :meth:`_prepare`.
+        ``tests`` is the number of tests sharing the error budget ``1 - c`` by the
+        union bound (the confirmation's candidate levels): this one is run at
+        confidence ``1 - (1 - c) / tests`` (``tail["test_confidence"]``); the
+        result's ``confidence`` stays ``c``, the procedure's.
         """
         sampler, blocks, tail_proto, _ = steps
         t0 = time.perf_counter()
         region = geometry.at_level(rho)
-        confidence = tail_proto.get_params()["confidence"]
-        common = dict(rho=float(rho), confidence=confidence, region=self.region,
+        stated = tail_proto.get_params()["confidence"]
+        confidence = 1.0 - (1.0 - stated) / int(tests)
+        common = dict(rho=float(rho), confidence=stated, region=self.region,
                       seed=int(seed), stage=stage)
         kwargs = {} if warm is None else {"warm_start": warm}
         sizes = self._look_sizes(sampler, region.dim, blocks)
         try:
-            return self._certify_looks(region, steps, seed, sizes, confidence, common,
-                                       kwargs, t0, warm)
+            res, states = self._certify_looks(region, steps, seed, sizes, confidence,
+                                              common, kwargs, t0, warm)
+            res.tail["test_confidence"] = confidence
+            res.tail["n_tests"] = int(tests)
+            return res, states
         except (UnboundedLevelSetError, NonFiniteValueError) as exc:
             # a state of the level where f or V is not finite, or a ray along which
             # V stays below rho: no statement about this level (nor any larger one,
@@ -686,7 +711,7 @@ class ROACertifier(BaseEstimator):
         deadline = None if self.max_time is None else t_start + float(self.max_time)
         warm = {"states": None, "rho": None}
 
-        def certify(rho, stage):
+        def certify(rho, stage, tests=1):
             if deadline is not None and self.results_ and time.perf_counter() >= deadline:
                 raise _TimeBudgetExceeded
             seed = rng.randint(np.iinfo(np.int32).max)
@@ -695,7 +720,7 @@ class ROACertifier(BaseEstimator):
             use_warm = self.warm_start and stage != "confirm" and warm["states"] is not None
             res, states = self._certify(rho, steps, geometry, seed, stage,
                                         warm=(warm["states"], warm["rho"]) if use_warm
-                                        else None)
+                                        else None, tests=tests)
             if stage != "confirm" and len(states):
                 warm["states"], warm["rho"] = states, float(rho)
             self.results_.append(res)
@@ -763,7 +788,13 @@ class ROACertifier(BaseEstimator):
 
         Tries the certified levels at or below ``rho`` from the top, then levels
         ``rho (1 - rtol)^j`` below them, at most ``max_attempts`` in all; a level
-        counts only if this fresh, independent run certifies it too.
+        counts only if this fresh, independent run certifies it too. The
+        candidates are fixed before any is tested, and each test runs at
+        confidence ``1 - (1 - c) / len(candidates)``: stepping down stops at the
+        first level certified, so up to every candidate may be tested, and by the
+        union bound the probability that a wrong level is confirmed stays at most
+        ``1 - c`` whatever the search's data (at ``1 - c`` each, three wrong
+        candidates would give up to ``3 (1 - c)``).
         """
         levels = sorted({r.rho for r in self.results_ if r.certified and r.rho <= rho},
                         reverse=True)
@@ -772,8 +803,9 @@ class ROACertifier(BaseEstimator):
         while len(levels) < max_attempts:
             levels.append(rho * (1.0 - rtol) ** j)
             j += 1
-        for level in sorted(set(levels), reverse=True)[:max_attempts]:
-            if certify(level, "confirm"):
+        candidates = sorted(set(levels), reverse=True)[:max_attempts]
+        for level in candidates:
+            if certify(level, "confirm", tests=len(candidates)):
                 return level, self.results_[-1]
         return 0.0, None
 
@@ -925,10 +957,9 @@ class ROACertifier(BaseEstimator):
             Fit it on the same system and candidate to reproduce the record
             (compare their fingerprints with :func:`roacert.fingerprint`).
         """
-        from roacert._record import load_certificate, params_from_record
+        from roacert._record import check_record, load_certificate, params_from_record
 
-        if not isinstance(record, dict):
-            record = load_certificate(record)
+        record = check_record(record) if isinstance(record, dict) else load_certificate(record)
         est = params_from_record(record["params"])
         if not isinstance(est, cls):
             raise ValueError(f"the record holds a {type(est).__name__}, not a {cls.__name__}")

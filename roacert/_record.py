@@ -18,6 +18,7 @@ import hashlib
 import importlib
 import inspect
 import json
+import os
 import platform
 import re
 import types
@@ -357,13 +358,45 @@ def load_certificate(source):
         certifier that produced it.
     """
     text = str(source)
-    if not text.lstrip().startswith("{"):
+    where = "the JSON text"
+    if os.path.exists(text) or not text.lstrip().startswith(("{", "[")):
+        where = repr(text)
         with open(source, encoding="utf-8") as fh:
             text = fh.read()
-    record = json.loads(text)
+    try:
+        record = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"{where} is not a roacert certificate record: it is not valid JSON "
+                         f"({exc}); a truncated file?") from exc
+    return check_record(record)
+
+
+def check_record(record):
+    """Validate a certificate record's kind and format; return it.
+
+    Parameters
+    ----------
+    record : dict
+
+    Returns
+    -------
+    record : dict
+
+    Raises
+    ------
+    ValueError
+        If it is not a roacert certificate record, its format is not a number, it
+        is newer than this roacert understands, or it has no ``params``.
+    """
     if not isinstance(record, dict) or record.get("kind") != "roacert.certificate":
         raise ValueError("not a roacert certificate record (missing kind='roacert.certificate')")
-    if record.get("format", 0) > RECORD_FORMAT:
-        raise ValueError(f"record format {record['format']} is newer than this roacert "
+    fmt = record.get("format", 0)
+    if isinstance(fmt, bool) or not isinstance(fmt, (int, float)):
+        raise ValueError(f"record format must be a number, got {fmt!r}")
+    if fmt > RECORD_FORMAT:
+        raise ValueError(f"record format {fmt} is newer than this roacert "
                          f"understands ({RECORD_FORMAT}); upgrade roacert")
+    if not isinstance(record.get("params"), dict):
+        raise ValueError("the certificate record has no 'params' mapping: it cannot rebuild "
+                         "the certifier")
     return record

@@ -218,6 +218,13 @@ def linearization_directions(A, H=None, transform=None):
     return vecs / np.linalg.norm(vecs, axis=1, keepdims=True)
 
 
+def _check_level(rho):
+    rho = float(rho)
+    if not (math.isfinite(rho) and rho > 0):
+        raise ValueError(f"rho must be a positive finite level, got {rho!r}")
+    return rho
+
+
 class Region:
     """The searched set at one level and its monitored quantity.
 
@@ -258,15 +265,19 @@ class Region:
             raise ValueError(f"region must be one of {REGION_KINDS}, got {kind!r}")
         if structure not in STRUCTURES:
             raise ValueError(f"structure must be one of {STRUCTURES}, got {structure!r}")
+        rho = _check_level(rho)
         self.system = system
         self.V = V
-        self.rho = float(rho)
+        self.rho = rho
         self.kind = kind
         self.dim = int(system.dim)
         self.dtype = resolve_dtype(dtype)
         self.device = torch.device(device)
         self.structure = structure
         T = np.eye(self.dim) if transform is None else np.asarray(transform, dtype=float)
+        if T.shape != (self.dim, self.dim) or not np.all(np.isfinite(T)):
+            raise ValueError(f"transform must be a finite ({self.dim}, {self.dim}) matrix, "
+                             f"got shape {T.shape}")
         self._T_np = T
         # no whitening (precondition=False, or a Hessian 2 I at the origin): the maps
         # between coordinates are skipped, which changes no value (y @ I == y exactly)
@@ -328,7 +339,7 @@ class Region:
         Region
         """
         out = copy.copy(self)
-        out.rho = float(rho)
+        out.rho = _check_level(rho)
         out.n_non_star_rays = 0
         out._reference = None
         out._seed_values = None

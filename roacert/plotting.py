@@ -124,11 +124,23 @@ def plot_level_set_2d(V, rho, ax=None, *, xlim=(-3, 3), ylim=(-3, 3), n_grid=400
     --------
     plot_certified_region : The set certified by a fitted certifier, any dimension.
     """
+    dim = getattr(V, "dim", 2)
+    if dim != 2:
+        raise ValueError(f"plot_level_set_2d needs a 2-D candidate, got dim = {dim}; "
+                         "plot_certified_region draws 2-D slices of any dimension")
     ax = _axes(ax)
     X, Y = _grid(xlim, ylim, n_grid)
     Z = _eval_V(V, np.column_stack([X.ravel(), Y.ravel()])).reshape(X.shape)
-    contour_kw.setdefault("colors", "tab:blue")
-    color = contour_kw["colors"]
+    if "cmap" not in contour_kw:
+        contour_kw.setdefault("colors", "tab:blue")
+    colors = contour_kw.get("colors")
+    # one colour for the fill and the legend entry: the first of a list
+    color = colors[0] if isinstance(colors, (list, tuple)) and len(colors) else colors
+    if color is None:  # a colormap: the fill and the legend take its middle colour
+        import matplotlib
+
+        color = matplotlib.colormaps[contour_kw["cmap"]](0.5) if isinstance(
+            contour_kw["cmap"], str) else contour_kw["cmap"](0.5)
     if fill:
         ax.contourf(X, Y, Z, levels=[-np.inf, rho], colors=[color], alpha=0.15)
     ax.contour(X, Y, Z, levels=[rho], **contour_kw)
@@ -222,9 +234,11 @@ def plot_certified_region(certifier, ax=None, *, dims=(0, 1), origin=None, xlim=
         raise ValueError(f"origin must have shape ({dim},), got {base.shape}")
     rho = float(certifier.certified_rho_)
     if xlim is None or ylim is None:
-        ext = _extent_along(certifier, (i, j), dim)
-        xlim = (-1.3 * ext[0], 1.3 * ext[0]) if xlim is None else xlim
-        ylim = (-1.3 * ext[1], 1.3 * ext[1]) if ylim is None else ylim
+        ext = _extent_along(certifier, (i, j), dim, base)
+        xlim = ((base[i] - 1.3 * ext[0], base[i] + 1.3 * ext[0]) if xlim is None
+                else xlim)
+        ylim = ((base[j] - 1.3 * ext[1], base[j] + 1.3 * ext[1]) if ylim is None
+                else ylim)
     ax = _axes(ax)
     X, Y = _grid(xlim, ylim, n_grid)
     pts = np.repeat(base[None, :], X.size, axis=0)
@@ -253,26 +267,29 @@ def plot_certified_region(certifier, ax=None, *, dims=(0, 1), origin=None, xlim=
     ax.set_xlabel(f"$x_{{{i + 1}}}$")
     ax.set_ylabel(f"$x_{{{j + 1}}}$")
     if dim > 2:
-        ax.set_title(f"slice through the origin, coordinates {i + 1} and {j + 1} of {dim}",
+        where = ("the origin" if not np.any(base) else
+                 "x = " + np.array2string(base, precision=3, threshold=6))
+        ax.set_title(f"slice through {where}, coordinates {i + 1} and {j + 1} of {dim}",
                      fontsize=9)
     return ax
 
 
-def _extent_along(certifier, dims, dim):
-    """Radius of the certified set along the coordinate axes ``dims`` (bisection)."""
+def _extent_along(certifier, dims, dim, base=None):
+    """Reach of the certified set from ``base`` along the axes ``dims`` (bisection)."""
     if certifier.certified_rho_ <= 0:
         return (3.0, 3.0)
+    base = np.zeros(dim) if base is None else base
     out = []
     for k in dims:
         e = np.zeros(dim)
         e[k] = 1.0
         hi = 1.0
-        while certifier.predict(np.vstack([hi * e, -hi * e])).any() and hi < 1e6:
+        while certifier.predict(base + np.vstack([hi * e, -hi * e])).any() and hi < 1e6:
             hi *= 2.0
         lo = 0.0
         for _ in range(30):
             mid = 0.5 * (lo + hi)
-            if certifier.predict(np.vstack([mid * e, -mid * e])).any():
+            if certifier.predict(base + np.vstack([mid * e, -mid * e])).any():
                 lo = mid
             else:
                 hi = mid
@@ -788,6 +805,10 @@ def plot_bisection(history, ax=None, *, annotate=True):
     import matplotlib.transforms as mtransforms
 
     certified_rho = None
+    if hasattr(history, "get_params"):  # an estimator: it must be fitted
+        from sklearn.utils.validation import check_is_fitted
+
+        check_is_fitted(history, "history_")
     if hasattr(history, "history_"):
         certified_rho = getattr(history, "certified_rho_", None)
         history = history.history_

@@ -11,6 +11,7 @@ from sklearn.utils._param_validation import InvalidParameterError  # noqa: E402
 
 from roacert.baselines.sos import (  # noqa: E402
     SOSRegionOfAttraction,
+    SOSSolverError,
     _peval,
     candidate_polynomial,
     lie_derivative_polynomial,
@@ -85,6 +86,21 @@ def test_sos_level_linear_reaches_the_cap():
     V = QuadraticLyapunov.from_linearization(system)
     res = sos_level(system, V, rho_max=1.0)
     assert res.rho == pytest.approx(1.0, abs=1e-6)
+
+
+def test_sos_level_without_a_cap_on_a_linear_system_says_to_pass_one():
+    system = LinearSystem.random_dense(3, random_state=3)
+    V = QuadraticLyapunov.from_linearization(system)
+    with pytest.raises(SOSSolverError, match="pass rho_max"):
+        sos_level(system, V)
+
+
+def test_odd_degrees_are_refused(vdp):
+    V = QuadraticLyapunov.from_linearization(vdp)
+    with pytest.raises(ValueError, match="lambda_degree must be an even"):
+        sos_level(vdp, V, lambda_degree=1)
+    with pytest.raises(ValueError, match="degree must be even"):
+        SOSRegionOfAttraction(degree=3).fit(vdp)
 
 
 def test_sos_level_needs_local_decrease(vdp):

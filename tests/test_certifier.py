@@ -186,3 +186,35 @@ def test_torch_system_dtype_follows_input():
     res = ROACertifier(sampler=LangevinSampler(dtype="float32", **FAST),
                        random_state=0).certify_level(system, V, 0.1)
     assert res.status == "certified", res.reason
+
+
+def test_confirmation_shares_the_error_budget_between_its_candidates():
+    # stepping down tests up to 3 candidates and keeps the first certified: each
+    # runs at 1 - (1 - c) / 3, so a wrong level is confirmed with probability
+    # <= 1 - c by the union bound (at 1 - c each it could be 3 (1 - c))
+    calls = []
+
+    def certify(rho, stage, tests=1):
+        calls.append((rho, stage, tests))
+        return False
+
+    cert = ROACertifier()
+    cert.search_ = BisectionSearch(rtol=0.1)
+    cert.results_ = []
+    level, _ = cert._confirm(certify, 2.0)
+    assert [c[2] for c in calls] == [3, 3, 3] and {c[1] for c in calls} == {"confirm"}
+    # no certified search level in results_: the candidates are steps of rtol below
+    assert [c[0] for c in calls] == pytest.approx([1.8, 1.62, 1.458])
+    assert level == 0.0  # no candidate certified: nothing is confirmed
+
+
+def test_confirmed_certificate_reports_its_test_confidence(vdp_quad):
+    system, V = vdp_quad
+    cert = _cert(confidence=0.99, random_state=0).fit(system, V)
+    assert cert.confirmed_
+    tail = cert.certificate_.tail
+    assert cert.certificate_.stage == "confirm" and cert.certificate_.confidence == 0.99
+    assert tail["n_tests"] == 3 and tail["test_confidence"] == pytest.approx(1 - 0.01 / 3)
+    assert "at 0.996667" in cert.certificate_.reason
+    search_rows = cert.history_[cert.history_.stage != "confirm"]
+    assert (search_rows.test_confidence == 0.99).all()

@@ -73,6 +73,15 @@ def test_level_set_2d_artists(vdp):
     assert ax.get_xlabel() == "$x_1$"
 
 
+def test_level_set_2d_takes_contour_colours_or_a_colormap(vdp):
+    V = QuadraticLyapunov.from_linearization(vdp)
+    for kw in ({"colors": ["red"]}, {"cmap": "viridis"}, {"colors": "k"}):
+        ax = plotting.plot_level_set_2d(V, 2.0, fill=True, label="V", n_grid=30, **kw)
+        assert len(ax.collections) == 2
+    with pytest.raises(ValueError, match="needs a 2-D candidate"):
+        plotting.plot_level_set_2d(QuadraticLyapunov(np.eye(3)), 1.0)
+
+
 def test_level_set_2d_uses_given_axes(vdp):
     V = QuadraticLyapunov.from_linearization(vdp)
     fig, ax = plt.subplots()
@@ -105,6 +114,18 @@ def test_certified_region_slice_of_higher_dimension(cubic_cert):
     # default window: 1.3 times the certified radius (V = |x|^2, radius sqrt(rho))
     r = np.sqrt(cert.certified_rho_)
     assert ax.get_xlim()[1] == pytest.approx(1.3 * r, rel=1e-3)
+
+
+def test_certified_region_slice_through_a_point_is_framed_and_titled_there(cubic_cert):
+    cert, _ = cubic_cert
+    base = np.zeros(cert.n_features_in_)
+    base[0] = 0.1
+    ax = plotting.plot_certified_region(cert, dims=(1, 2), origin=base, n_grid=40)
+    assert "slice through x = [0.1" in ax.get_title()
+    # the window is centred on the point and spans the set's reach from it:
+    # V = |x|^2, so along x_2 from base the reach is sqrt(rho - 0.01)
+    reach = np.sqrt(cert.certified_rho_ - 0.01)
+    assert ax.get_xlim() == pytest.approx((-1.3 * reach, 1.3 * reach), rel=1e-3)
 
 
 def test_certified_region_errors(cubic_cert):
@@ -233,6 +254,13 @@ def test_bisection_from_certifier(vdp_cert):
     assert any(lab.startswith("certified rho") for lab in labels)
     assert "certified: max observed" in labels
     assert len(ax.texts) == len(cert.history_)  # one number per level tried
+
+
+def test_bisection_of_an_unfitted_certifier_says_so():
+    from sklearn.exceptions import NotFittedError
+
+    with pytest.raises(NotFittedError):
+        plotting.plot_bisection(ROACertifier())
 
 
 def test_bisection_infinite_bounds_and_errors():

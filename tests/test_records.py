@@ -83,6 +83,40 @@ def test_load_certificate_rejects_foreign_json(tmp_path):
         load_certificate(path)
 
 
+def test_corrupted_records_get_clear_errors(tmp_path):
+    base = {"kind": "roacert.certificate", "format": 1}
+    for bad, match in (({**base, "format": "1"}, "format must be a number"),
+                       ({**base, "format": None}, "format must be a number"),
+                       ({**base, "format": 99, "params": {}}, "newer than"),
+                       (dict(base), "no 'params'")):
+        with pytest.raises(ValueError, match=match):
+            ROACertifier.from_record(bad)  # a dict goes through the same checks
+        with pytest.raises(ValueError, match=match):
+            load_certificate(json.dumps(bad))
+    path = tmp_path / "cut.json"
+    path.write_text('{"kind": "roacert.certificate", "format": 1, "par')
+    with pytest.raises(ValueError, match="cut.json.*not valid JSON"):
+        load_certificate(path)
+    with pytest.raises(FileNotFoundError):
+        load_certificate(tmp_path / "missing.json")
+
+
+def test_fingerprint_of_a_large_polynomial_does_not_change_when_it_is_evaluated():
+    # 400 terms in 200 dimensions: the evaluation caches index tensors per device,
+    # which must not enter the fingerprint (before: the record of a fit did not
+    # match a fresh copy of the same candidate)
+    from roacert.lyapunov import PolynomialLyapunov
+
+    def make():
+        E = np.vstack([2 * np.eye(200, dtype=int), 4 * np.eye(200, dtype=int)])
+        return PolynomialLyapunov(E, np.r_[np.ones(200), 0.1 * np.ones(200)])
+
+    V = make()
+    before = fingerprint(V)
+    V(torch.ones(2, 200, dtype=torch.float64))
+    assert fingerprint(V) == before == fingerprint(make())
+
+
 def test_random_state_instance_is_flagged_unreproducible():
     system = LinearSystem([[-1.0, 0.5], [0.0, -2.0]])
     V = QuadraticLyapunov.from_linearization(system)

@@ -218,3 +218,26 @@ def test_a_float32_torch_module_gets_an_error_that_says_what_to_do():
         cert = ROACertifier(sampler=LangevinSampler(dtype=dtype, **FAST), random_state=0)
         with pytest.raises(SystemShapeError, match=r"system failed on .*module.double\(\)"):
             cert.fit(Closed(), V2)
+
+
+def test_float32_run_returns_the_float64_counterexample_it_reports():
+    # f computes c = (T - 1) - T + 1 with T = 1e8: 0 in float64, 1 in float32, so a
+    # float32 chain sees f = -x (1 - |x|^2) - 5 x, decreasing everywhere on
+    # {|x|^2 <= 2}, while in float64 Vdot > 0 outside |x| = 1. The float32 run
+    # never flags a state, but its reported states are re-evaluated in float64:
+    # one with Vdot >= 0 must come back as a counterexample (before: "inconclusive")
+    class Rounded:
+        dim = 2
+
+        def __call__(self, x):
+            T = torch.tensor(1e8, dtype=x.dtype)
+            c = (T - 1) - T + 1
+            return -x * (1 - (x * x).sum(1, keepdim=True)) - 5 * c * x
+
+    V = QuadraticLyapunov(np.eye(2))
+    cert = ROACertifier(sampler=LangevinSampler(n_chains=256, n_steps=50, n_polish_steps=50,
+                                                dtype="float32"), random_state=0)
+    res = cert.certify_level(Rounded(), V, 2.0)
+    assert res.status == "rejected" and res.counterexample is not None
+    x = res.counterexample
+    assert 1.0 < x @ x <= 2.0  # Vdot = 2 |x|^2 (|x|^2 - 1) >= 0 there, in float64

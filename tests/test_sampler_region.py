@@ -10,7 +10,7 @@ from roacert._region import Region, preconditioner
 from roacert.exceptions import UnboundedLevelSetError
 from roacert.ground_truth import linear_quadratic_case, separable_cubic_case
 from roacert.lyapunov import QuadraticLyapunov
-from roacert.systems import ODESystem
+from roacert.systems import LinearSystem, ODESystem
 
 
 def _region(case, kind, rho=1.0, n=None):
@@ -129,3 +129,25 @@ def test_region_at_level_equals_a_fresh_region_and_shares_its_forms(structure, c
     assert len(shared) >= (1 if structure == "none" else 2)
     for name in shared:
         assert getattr(level, name) is getattr(base, name)
+
+
+@pytest.mark.parametrize("rho", [0.0, -1.0, float("nan"), float("inf")])
+def test_region_refuses_a_level_that_is_not_positive_and_finite(rho):
+    from roacert.sampling import Region
+
+    system = LinearSystem(-np.eye(2))
+    V = QuadraticLyapunov(np.eye(2))
+    with pytest.raises(ValueError, match="positive finite level"):
+        Region(system, V, rho)
+    with pytest.raises(ValueError, match="positive finite level"):
+        Region(system, V, 1.0).at_level(rho)
+    with pytest.raises(ValueError, match=r"finite \(2, 2\) matrix"):
+        Region(system, V, 1.0, transform=np.eye(3))
+
+
+def test_polynomial_term_keys_get_a_clear_error():
+    from roacert.lyapunov import PolynomialLyapunov
+
+    for key in ("x^2", "2.0,0"):
+        with pytest.raises(ValueError, match="not of the form 'i,j,...'"):
+            PolynomialLyapunov.from_terms({key: 1.0, "0,2": 1.0}, 2)

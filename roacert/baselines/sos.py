@@ -494,6 +494,9 @@ def sos_level(system, V, *, lambda_degree=2, rho_max=None, solver="CLARABEL",
     ``1e-8``), so the returned ``rho`` can exceed the true supremum by a
     correspondingly tiny amount.
     """
+    if isinstance(lambda_degree, bool) or not isinstance(lambda_degree, Integral) \
+            or lambda_degree < 0 or lambda_degree % 2:
+        raise ValueError(f"lambda_degree must be an even integer >= 0, got {lambda_degree!r}")
     t_all = time.perf_counter()
     f = vector_field_polynomial(system)
     n = len(f)
@@ -522,8 +525,15 @@ def sos_level(system, V, *, lambda_degree=2, rho_max=None, solver="CLARABEL",
             cons.append(y[rho_idx] <= float(rho_max))
         return cons
 
-    y, status, wall = prog.solve(c, extra=extra, solver=solver,
-                                 solver_options=solver_options)
+    try:
+        y, status, wall = prog.solve(c, extra=extra, solver=solver,
+                                     solver_options=solver_options)
+    except SOSSolverError as exc:
+        if rho_max is None and "unbounded" in str(exc).lower():
+            raise SOSSolverError(
+                f"{exc}: every level may be certified (a linear system with a strict "
+                "Lyapunov function, say); pass rho_max to cap the level") from exc
+        raise
     lam = {e: float(y[k]) for k, e in zip(lam_idx, lam_basis, strict=True)}
     return SOSLevelResult(rho=float(y[rho_idx]), multiplier=lam, status=status,
                           solve_time=wall, total_time=time.perf_counter() - t_all,
@@ -703,6 +713,11 @@ class SOSRegionOfAttraction(BaseEstimator):
         self : SOSRegionOfAttraction
         """
         from roacert.lyapunov import PolynomialLyapunov, QuadraticLyapunov
+
+        self._validate_params()
+        if self.degree % 2:
+            raise ValueError(f"degree must be even (a candidate of odd degree cannot be "
+                             f"positive definite), got {self.degree}")
 
         t0 = time.perf_counter()
         f = vector_field_polynomial(system)

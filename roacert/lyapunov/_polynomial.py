@@ -110,7 +110,8 @@ class PolynomialLyapunov:
         else:
             self._selectors = None
         self._c = _TensorCache(c)
-        self._index_cache = {}
+        self._var_cache = _TensorCache(var, dtype=torch.int64)
+        self._pw_cache = _TensorCache(pw, dtype=torch.int64)
 
     @classmethod
     def from_terms(cls, terms, dim):
@@ -130,7 +131,13 @@ class PolynomialLyapunov:
         """
         exps, coefs = [], []
         for key, value in terms.items():
-            e = [int(s) for s in str(key).split(",")]
+            try:
+                e = [int(s) for s in str(key).split(",")]
+            except ValueError:
+                raise ValueError(
+                    f"term key {key!r} is not of the form 'i,j,...' (one non-negative "
+                    f"integer exponent per state, {dim} in all; e.g. '2,0' for x1**2)"
+                ) from None
             if len(e) != dim:
                 raise SystemShapeError(
                     f"term key {key!r} has {len(e)} exponents, expected dim = {dim}."
@@ -140,14 +147,7 @@ class PolynomialLyapunov:
         return cls(np.array(exps, dtype=np.int64).reshape(-1, dim), np.array(coefs))
 
     def _indices(self, device):
-        idx = self._index_cache.get(device)
-        if idx is None:
-            idx = (
-                torch.as_tensor(self._var, device=device),
-                torch.as_tensor(self._pw, device=device),
-            )
-            self._index_cache[device] = idx
-        return idx
+        return self._var_cache.get(device), self._pw_cache.get(device)
 
     def __call__(self, x):
         if x.ndim != 2 or x.shape[1] != self.dim:

@@ -32,17 +32,23 @@ class SampleResult:
         Each chain's result, the value the tail statistics see: the monitored
         quantity at a small random perturbation of the chain's best state (see
         ``dither`` in :class:`LangevinSampler`), or its best value when
-        ``dither=0``. Chains are independent, so these values are i.i.d.
+        ``dither=0``. The chains are exchangeable and nearly independent: each
+        one's path is a function of its own start and noise, and of scales
+        shared by the chunk (see the Notes of :class:`LangevinSampler`).
     local_maxima : ndarray of shape (n_chains,)
         Each chain's best value along its own trajectory (after polishing, the
         height of the local maximum it reached).
     states : ndarray of shape (n_chains, dim)
         The states (original coordinates) where those best values were reached.
     max_observed : float
-        Largest monitored value evaluated anywhere.
+        Largest float64 value at the reported states: every chain's result and
+        best state, and the state where the working dtype saw its largest value
+        (in a float64 run that is the largest value evaluated anywhere).
     argmax_state : ndarray of shape (dim,)
     counterexample : ndarray of shape (dim,) or None
-        A state with ``0 < V(x) <= rho`` and ``Vdot(x) >= 0``, re-checked in float64.
+        A state with ``0 < V(x) <= rho`` and ``Vdot(x) >= 0``, re-checked in float64:
+        one the working dtype flagged during the run, or a reported state whose
+        float64 value is not negative.
     n_steps_run : int
         Steps actually run by the longest chunk (smaller than planned after an
         early exit).
@@ -57,8 +63,11 @@ class SampleResult:
     ``values``, ``local_maxima``, ``states`` and ``max_observed`` are computed by
     the float64 reference evaluation (automatic differentiation of the user's
     ``f`` and ``V`` in the original coordinates), whatever the sampler's dtype and
-    evaluation path: what the tail statistics and the certifier read never
-    depends on float32 rounding or on a closed-form shortcut.
+    evaluation path: the tail statistics and the certifier read float64 values.
+    Which states the chains visit still depends on the working dtype: a float32
+    run checks as counterexamples the states its own values flag and the
+    reported states whose float64 value is not negative, not every state it
+    passed through.
     """
 
     values: np.ndarray
@@ -204,10 +213,14 @@ class LangevinSampler(BaseEstimator):
 
     Notes
     -----
-    The per-chain result is a function of that chain's chunk and noise only:
-    results of different chunks are independent, and chains within a chunk are
-    exchangeable and independent given the chunk's two scale estimates (radius
-    and spread at the starts). Any evaluated state with ``q >= 0`` is re-checked
+    The per-chain result is a function of that chain's start and noise and of
+    its chunk's shared quantities: the two scale estimates (median start radius
+    and spread of the monitored value at the starts, which set the step sizes and
+    the dither) and the polishing's stopping step (when the top tenth of the
+    chunk's chains stops improving). Results of different chunks are independent;
+    chains within a chunk are exchangeable, and independent only up to those
+    shared quantities (medians and quantiles of many chains, and a polishing
+    tolerance far below the dither's spread). Any evaluated state with ``q >= 0`` is re-checked
     exactly and returned as a counterexample; with ``stop_on_counterexample`` the
     result then holds the chunks up to and including the first (in chunk order)
     that found one, so it is the same however the chunks were scheduled.
@@ -637,8 +650,16 @@ class LangevinSampler(BaseEstimator):
         q_arg = ref.evaluate(arg64, need_grad=False)[0]
         pool = torch.cat([values, local_maxima, q_arg])
         m = int(torch.argmax(pool))
-        arg_y = torch.cat([ref.retract(y_res.to(torch.float64)) if y_res is not best_y
-                           else best64, best64, arg64])[m]
+        pool_y = torch.cat([ref.retract(y_res.to(torch.float64)) if y_res is not best_y
+                            else best64, best64, arg64])
+        arg_y = pool_y[m]
+        if state["cex"] is None and float(pool[m]) >= 0:
+            # a reported state whose float64 value is not negative although the
+            # working dtype's was: check it as a counterexample too (float32 runs)
+            for idx in torch.nonzero(pool >= 0)[:8, 0]:
+                state["cex"] = region.verify_counterexample(pool_y[idx])
+                if state["cex"] is not None:
+                    break
         return SampleResult(
             values=values.cpu().numpy().astype(float),
             local_maxima=local_maxima.cpu().numpy().astype(float),

@@ -12,27 +12,38 @@ class _TensorCache:
     """Torch copies of a numpy array, one per ``(dtype, device)``.
 
     The array is copied and made read-only on construction, so a cached
-    tensor can never go stale.
+    tensor can never go stale. With ``dtype`` (an index array, say) every copy has
+    that dtype and only the device follows ``like``. Fingerprints hash the array
+    only, never the copies (:func:`roacert.fingerprint`).
     """
 
-    def __init__(self, array):
-        array = np.array(array, dtype=np.float64, copy=True)
+    def __init__(self, array, dtype=None):
+        array = np.array(array, dtype=np.float64 if dtype is None else None, copy=True)
         array.setflags(write=False)
         self.array = array
+        self.dtype = dtype
         self._tensors = {}
 
     def get(self, like):
-        """Return the array as a tensor with the dtype and device of ``like``."""
-        key = (like.dtype, like.device)
+        """Return the array as a tensor with the dtype and device of ``like``.
+
+        ``like`` is a tensor, or a device when the cache has a fixed ``dtype``.
+        """
+        device = like if isinstance(like, (str, torch.device)) else like.device
+        dtype = self.dtype if self.dtype is not None else like.dtype
+        key = (dtype, device)
         tensor = self._tensors.get(key)
         if tensor is None:
-            tensor = torch.tensor(np.array(self.array), dtype=like.dtype, device=like.device)
+            tensor = torch.tensor(np.array(self.array), dtype=dtype, device=device)
             self._tensors[key] = tensor
         return tensor
 
+    def __setstate__(self, state):
+        self.__dict__.update({"dtype": None, **state})  # pickles from before dtype
+
     def __getstate__(self):
         # Tensors on a GPU do not travel well through pickle; rebuild them lazily.
-        return {"array": self.array, "_tensors": {}}
+        return {"array": self.array, "dtype": self.dtype, "_tensors": {}}
 
 
 class ODESystem:
