@@ -254,7 +254,12 @@ class ROACertifier(BaseEstimator):
         new level, with the sampler's shorter ``n_warm_steps`` Langevin phase.
         Given the previous level every chain still draws its start from one fixed
         mixture, so the chains of a level stay i.i.d.; the confirmation run always
-        starts fresh. Needs a sampler whose ``sample`` takes ``warm_start``.
+        starts fresh. The shorter phase applies to all chains of a warm level, the
+        fresh ones too. Warm chains are resampled, with replacement, from the
+        previous level's best states, so several chains can start at the same
+        place: a warm level's coverage evidence (``top_hits``, ``unseen_mass``)
+        then looks better than the exploration was. Needs a sampler whose
+        ``sample`` takes ``warm_start``.
     max_time : float or None, default=None
         Wall-time budget of :meth:`fit` in seconds. It is checked before each
         level after the first starts (a level in progress is finished); when it is spent the
