@@ -314,8 +314,8 @@ class ROACertifier(BaseEstimator):
     bound with the structural tail exponent ``(d + 1) / 2`` (the GEV fit, its
     profile-likelihood bound and goodness of fit are reported beside it). It holds
     with the stated confidence under three assumptions: the chain results are
-    independent (nearly, by construction: they are exchangeable, sharing two
-    scale estimates and the polishing's stopping step within a chunk), the law of
+    independent (by construction: each is a function of its chain's start and
+    noise and of the region only), the law of
     one chain's result has a power tail of exponent at most ``(d + 1) / 2`` below
     its endpoint, down to the top block maxima (assumed from the smoothness of
     ``f`` and ``V``, not tested: the goodness of fit tests the GEV model, which

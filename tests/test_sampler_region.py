@@ -151,3 +151,27 @@ def test_polynomial_term_keys_get_a_clear_error():
     for key in ("x^2", "2.0,0"):
         with pytest.raises(ValueError, match="not of the form 'i,j,...'"):
             PolynomialLyapunov.from_terms({key: 1.0, "0,2": 1.0}, 2)
+
+
+def test_a_chains_result_does_not_depend_on_the_other_chains():
+    # the scales come from a fixed pilot draw and each chain stops polishing on its
+    # own, so the first 64 chains of a 256-chain run end exactly where a 64-chain
+    # run ends (same seed: same starts; no Langevin phase, whose noise rows depend
+    # on the chunk size, and no dither). Before, the scales were estimated from all
+    # chains and polishing stopped with the top tenth of them: 5e-7 apart here
+    case = linear_quadratic_case(30, random_state=1)
+    reg = Region(case.system, case.V, 1.0, kind="boundary")
+    kw = dict(n_steps=0, dither=0, linearization_starts=0.0, random_state=3,
+              n_polish_steps=400)
+    a = LangevinSampler(n_chains=64, **kw).sample(reg)
+    b = LangevinSampler(n_chains=256, **kw).sample(reg)
+    np.testing.assert_allclose(a.values, b.values[:64], rtol=0, atol=1e-13)
+    # not vacuous: the chains polished for many steps and did not all tie
+    assert a.n_steps_run >= 100 and np.ptp(a.values) > 0
+    # the scales are the region's (and the start mixture's): the same for any chain
+    # count, seed and chunking
+    c = LangevinSampler(n_chains=300, chunk_size=100, random_state=9,
+                        linearization_starts=0.0).sample(reg)
+    assert c.diagnostics["n_chunks"] == 3
+    for key in ("radius", "q_scale"):
+        assert a.diagnostics[key] == b.diagnostics[key] == c.diagnostics[key]

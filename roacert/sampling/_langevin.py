@@ -19,6 +19,11 @@ from roacert._region import resolve_dtype
 from roacert.sampling._fused import linear_quadratic_langevin
 from roacert.sampling._noise import GaussianNoise
 
+#: Fresh starts of the pilot draw that sets a region's scales (:meth:`LangevinSampler.scales`)
+PILOT_CHAINS = 256
+#: Its fixed seed: the scales are a function of the region only
+PILOT_SEED = 20260512
+
 __all__ = ["LangevinSampler", "SampleResult"]
 
 
@@ -32,9 +37,9 @@ class SampleResult:
         Each chain's result, the value the tail statistics see: the monitored
         quantity at a small random perturbation of the chain's best state (see
         ``dither`` in :class:`LangevinSampler`), or its best value when
-        ``dither=0``. The chains are exchangeable and nearly independent: each
-        one's path is a function of its own start and noise, and of scales
-        shared by the chunk (see the Notes of :class:`LangevinSampler`).
+        ``dither=0``. Each is a function of its chain's start and noise and of
+        the region only, so these values are i.i.d. (see the Notes of
+        :class:`LangevinSampler`).
     local_maxima : ndarray of shape (n_chains,)
         Each chain's best value along its own trajectory (after polishing, the
         height of the local maximum it reached).
@@ -115,8 +120,9 @@ class LangevinSampler(BaseEstimator):
     n_polish_steps : int, default=1000
         Largest number of greedy ascent steps after the Langevin phase, with a
         per-chain step that grows on success and halves on failure (monotone,
-        scale free). Stops early once no chain of the top decile (those the tail
-        bound reads) gained more than ``polish_tol`` in 25 steps.
+        scale free). Each chain stops on its own once it gained no more than
+        ``polish_tol`` in 25 steps (or its step fell below 1e-12), so that its
+        result does not depend on the other chains; the phase ends when all have.
     polish_tol : float, default=1e-8
         Early-stop tolerance of the polishing, relative to the spread of the
         monitored quantity (and never below 4 units of roundoff of the dtype).
@@ -214,13 +220,11 @@ class LangevinSampler(BaseEstimator):
     Notes
     -----
     The per-chain result is a function of that chain's start and noise and of
-    its chunk's shared quantities: the two scale estimates (median start radius
-    and spread of the monitored value at the starts, which set the step sizes and
-    the dither) and the polishing's stopping step (when the top tenth of the
-    chunk's chains stops improving). Results of different chunks are independent;
-    chains within a chunk are exchangeable, and independent only up to those
-    shared quantities (medians and quantiles of many chains, and a polishing
-    tolerance far below the dither's spread). Any evaluated state with ``q >= 0`` is re-checked
+    the region only: the two scales that set the step sizes and the dither
+    (:meth:`scales`) come from a pilot draw with a fixed seed, not from the
+    chains, and each chain stops polishing on its own. The chain results are
+    therefore i.i.d., across chunks and calls too (up to the last bits of
+    batched floating-point reductions). Any evaluated state with ``q >= 0`` is re-checked
     exactly and returned as a counterexample; with ``stop_on_counterexample`` the
     result then holds the chunks up to and including the first (in chunk order)
     that found one, so it is the same however the chunks were scheduled.
@@ -396,13 +400,14 @@ class LangevinSampler(BaseEstimator):
         stop = bool(stop_on_counterexample)
         rays = self.seed_rays(region)
         warm = self._warm_points(region, warm_start)
+        scales = self.scales(region, rays)
         if len(sizes) == 1:
             chunks = [self._sample_chunk(copy.copy(region), sizes[0], int(seeds[0]), stop,
-                                         rays, warm)]
+                                         rays, warm, scales)]
         else:
             parallel = Parallel(n_jobs=self.n_jobs, return_as="generator")
             jobs = (delayed(self._sample_chunk)(copy.copy(region), size, int(seed), stop, rays,
-                                                warm)
+                                                warm, scales)
                     for size, seed in zip(sizes, seeds, strict=True))
             chunks = []
             with warnings.catch_warnings():
@@ -487,25 +492,56 @@ class LangevinSampler(BaseEstimator):
             y[seeded] = region.starts_along(u, gen)
         return y
 
-    def _sample_chunk(self, region, n, seed, stop_on_counterexample, rays=None, warm=None):
-        """One independent batched run of ``n`` chains (the unit of parallelism)."""
+    def scales(self, region, rays=None):
+        """The region's radius and the spread of the monitored value at its starts.
+
+        Scale-free units of the step sizes, the gradient clipping, the polishing
+        tolerance and the dither. They are computed from a pilot of
+        ``PILOT_CHAINS`` fresh starts drawn with a fixed seed, not from the chains:
+        they are then functions of the region only, the same for every chunk and
+        every call, so that no chain's result depends on another chain's.
+
+        Parameters
+        ----------
+        region : Region
+        rays : tensor of shape (k, dim) or None, default=None
+            The seeded start rays (:meth:`seed_rays`).
+
+        Returns
+        -------
+        radius : float
+            Median norm of the whitened pilot starts.
+        q_scale : float
+            Spread (10% to 90% quantiles) of the monitored value at them, or its
+            median magnitude when the spread is zero.
+        """
+        counted = region.n_non_star_rays
+        gen = torch.Generator(device=torch.device(self.device))
+        gen.manual_seed(PILOT_SEED)
+        y = self._fresh_starts(region, PILOT_CHAINS, gen, rays)
+        q = region.evaluate(y, need_grad=False)[0]
+        region.n_non_star_rays = counted  # the pilot is not part of the run's geometry
+        radius = float(torch.median(torch.linalg.vector_norm(y, dim=1)))
+        lo, hi = torch.quantile(q, torch.tensor([0.1, 0.9], dtype=q.dtype, device=q.device))
+        q_scale = float(hi - lo)
+        if not np.isfinite(q_scale) or q_scale <= 0:
+            q_scale = max(float(torch.abs(q).median()), 1e-300)
+        return radius, q_scale
+
+    def _sample_chunk(self, region, n, seed, stop_on_counterexample, rays=None, warm=None,
+                      scales=None):
+        """One independent batched run of ``n`` chains (the unit of parallelism).
+
+        ``scales`` is :meth:`scales` of the region (computed here when None).
+        """
         region.n_non_star_rays = 0
+        radius, q_scale = self.scales(region, rays) if scales is None else scales
         gen = torch.Generator(device=torch.device(self.device))
         gen.manual_seed(int(seed))
         dim = region.dim
         y = self._starts(region, n, gen, rays, warm)
         n_steps = int(self.n_steps if warm is None else self.n_warm_steps)
         q, g, v, nrm = region.evaluate(y)
-
-        # scale-free units: radius of the region and spread of q at the starts
-        radius = float(torch.median(torch.linalg.vector_norm(y, dim=1)))
-        if n > 1:
-            lo, hi = torch.quantile(q, torch.tensor([0.1, 0.9], dtype=q.dtype, device=q.device))
-            q_scale = float(hi - lo)
-        else:
-            q_scale = 0.0
-        if not np.isfinite(q_scale) or q_scale <= 0:
-            q_scale = max(float(torch.abs(q).median()), 1e-300)
         gscale = radius / q_scale
         dof = max(region.manifold_dim, 1)
 
@@ -516,13 +552,22 @@ class LangevinSampler(BaseEstimator):
 
         best_s = None
 
-        def record(q_new, y_new, scale=None):
+        def record(q_new, y_new, scale=None, index=None, active=None):
             # with ``scale`` (the fused phase), the states are ``scale * y_new``: the
-            # best raw points and their scales are kept, and multiplied once after it
+            # best raw points and their scales are kept, and multiplied once after it;
+            # with ``index``, the values are those of the chains ``index`` only; with
+            # ``active``, only those chains' best states may change
             nonlocal best_s
-            improved = q_new > best_q
-            torch.where(improved, q_new, best_q, out=best_q)
-            torch.where(improved[:, None], y_new, best_y, out=best_y)
+            if index is None:
+                improved = q_new > best_q
+                if active is not None:
+                    improved &= active
+                torch.where(improved, q_new, best_q, out=best_q)
+                torch.where(improved[:, None], y_new, best_y, out=best_y)
+            else:
+                improved = q_new > best_q[index]
+                best_q[index] = torch.where(improved, q_new, best_q[index])
+                best_y[index] = torch.where(improved[:, None], y_new, best_y[index])
             if scale is not None:
                 if best_s is None:
                     best_s = torch.ones_like(best_q)
@@ -592,37 +637,59 @@ class LangevinSampler(BaseEstimator):
         q_check = q.clone()
         beta = float(self.polish_momentum)
         mom = torch.zeros_like(y)
+        # each chain polishes until its own gain over 25 steps is below the
+        # tolerance (or its step is below 1e-12); a frozen chain's state no longer
+        # changes, so its result never depends on how long the others polish
+        active = torch.ones(n, dtype=torch.bool, device=y.device)
+        tiny = 4.0 * torch.finfo(q.dtype).eps
         for i in range(self.n_polish_steps):
             if stopped:
                 break
-            d = region.project(clipped_direction(g), v, nrm)
+            # only the chains still polishing are evaluated once they are fewer than
+            # three quarters (before, gathering them costs more than it saves:
+            # the others' tries are then computed and discarded)
+            n_active = int(active.sum())
+            ia = None if n_active > 0.75 * n else torch.nonzero(active)[:, 0]
+
+            def rows(t, ia=ia):
+                return t if ia is None else t[ia]
+
+            ya, qa, ga, va, na, ha = rows(y), rows(q), rows(g), rows(v), rows(nrm), rows(h)
+            d = region.project(clipped_direction(ga), va, na)
             if beta > 0:
                 # heavy ball with restart: a rejected step forgets the momentum
-                d = d + region.project(mom * beta, v, nrm)
+                d = d + region.project(rows(mom) * beta, va, na)
             y_try, q_try, g_try, v_try, n_try = region.retract_evaluate(
-                y + d * (radius * h)[:, None])
-            stopped = record(q_try, y_try)
-            ok = q_try > q
-            y = torch.where(ok[:, None], y_try, y)
-            q = torch.where(ok, q_try, q)
-            g = torch.where(ok[:, None], g_try, g)
-            v = torch.where(ok, v_try, v)
-            nrm = torch.where(ok[:, None], n_try, nrm)
+                ya + d * (radius * ha)[:, None])
+            stopped = record(q_try, y_try, index=ia,
+                             active=active if ia is None and n_active < n else None)
+            ok = q_try > qa
+            if ia is None and n_active < n:
+                ok &= active
+            new = (torch.where(ok[:, None], y_try, ya), torch.where(ok, q_try, qa),
+                   torch.where(ok[:, None], g_try, ga), torch.where(ok, v_try, va),
+                   torch.where(ok[:, None], n_try, na),
+                   torch.where(ok, torch.clamp(ha * 1.5, max=1.0), ha * 0.5))
+            if ia is None:
+                y, q, g, v, nrm, h = new
+            else:
+                for t, value in zip((y, q, g, v, nrm, h), new, strict=True):
+                    t[ia] = value
             if beta > 0:
-                mom = torch.where(ok[:, None], d, torch.zeros_like(d))
-            h = torch.where(ok, torch.clamp(h * 1.5, max=1.0), h * 0.5)
+                m_new = torch.where(ok[:, None], d, torch.zeros_like(d))
+                if ia is None:
+                    mom = m_new
+                else:
+                    mom[ia] = m_new
             steps_run += 1
-            if torch.all(h < 1e-12):
-                break
+            active &= h >= 1e-12
             if (i + 1) % 25 == 0:
-                # converged: no chain of the top decile (the ones the tail bound
-                # reads) gained more than the tolerance in the last 25 steps
-                top = q >= torch.quantile(q, 0.9) if n > 1 else torch.ones_like(ok)
-                tol = max(self.polish_tol * q_scale,
-                          4.0 * torch.finfo(q.dtype).eps * float(q[top].abs().max()))
-                if float((q - q_check)[top].max()) <= tol:
-                    break
+                # converged: this chain gained no more than the tolerance in 25 steps
+                tol = torch.clamp(tiny * q.abs(), min=self.polish_tol * q_scale)
+                active &= (q - q_check) > tol
                 q_check = q.clone()
+            if not bool(active.any()):
+                break
 
         # ---- dither: one perturbation of each chain's best state (see `dither`)
         dither = self._dither()
