@@ -251,32 +251,31 @@ def test_input_errors_in_system_or_v_exit_2_with_one_line(tmp_path, capsys, monk
     assert message in _one_error_line(capsys.readouterr().err)
 
 
-def test_roacert_error_from_the_fit_exits_2(tmp_path, capsys, monkeypatch):
+def _certify_with_a_fit_raising(exc, tmp_path, capsys, monkeypatch):
+    """The one error line of ``roacert certify`` when ``ROACertifier.fit`` raises ``exc``."""
     from roacert import ROACertifier
-    from roacert.exceptions import NonFiniteValueError
 
-    def fit(self, system, V):
-        raise NonFiniteValueError("f is NaN at x = [0.5 0.5]")
+    def fit(self, system, V):  # not the spec's code: not blamed on the input
+        raise exc
 
     monkeypatch.delenv("ROACERT_DEBUG", raising=False)
     monkeypatch.setattr(ROACertifier, "fit", fit)
     code = cli.main(["certify", _spec(tmp_path, SPEC_OK), "--quiet", "--out", str(tmp_path)])
     assert code == 2
-    line = _one_error_line(capsys.readouterr().err)
+    return _one_error_line(capsys.readouterr().err)
+
+
+def test_roacert_error_from_the_fit_exits_2(tmp_path, capsys, monkeypatch):
+    from roacert.exceptions import NonFiniteValueError
+
+    line = _certify_with_a_fit_raising(NonFiniteValueError("f is NaN at x = [0.5 0.5]"),
+                                       tmp_path, capsys, monkeypatch)
     assert line == "roacert: error: NonFiniteValueError: f is NaN at x = [0.5 0.5]"
 
 
 def test_unexpected_error_exits_2_named_as_unexpected(tmp_path, capsys, monkeypatch):
-    from roacert import ROACertifier
-
-    def fit(self, system, V):  # not the spec's code: not blamed on the input
-        raise RuntimeError("internal boom")
-
-    monkeypatch.delenv("ROACERT_DEBUG", raising=False)
-    monkeypatch.setattr(ROACertifier, "fit", fit)
-    code = cli.main(["certify", _spec(tmp_path, SPEC_OK), "--quiet", "--out", str(tmp_path)])
-    assert code == 2
-    line = _one_error_line(capsys.readouterr().err)
+    line = _certify_with_a_fit_raising(RuntimeError("internal boom"), tmp_path, capsys,
+                                       monkeypatch)
     assert "RuntimeError: internal boom" in line
     assert "unexpected" in line and "system or V" not in line
 
