@@ -119,8 +119,9 @@ class LevelResult:
         The block maxima the tail estimator was fitted to (``None`` after a
         counterexample). To look at them as the certifier did, pass an estimator
         fitted with the searched set's dimension (the state dimension ``d`` for
-        ``region="sublevel"``, ``d - 1`` on the boundary) and the level's test
-        confidence: ``est = GEVTailEstimator(confidence=res.tail["test_confidence"]
+        ``region="sublevel"``, ``d - 1`` on the boundary) and the confidence of the
+        look that decided: ``conf = res.tail.get("look_confidence",
+        res.tail["test_confidence"])``, ``est = GEVTailEstimator(confidence=conf
         ).fit(res.maxima, dimension=d)``, then
         ``roacert.plotting.plot_tail_diagnostics(res.maxima, est)``; without an
         estimator the panels show a GEV-only fit, whose bound is not the

@@ -12,7 +12,8 @@ Three commands:
     :class:`~roacert.ROACertifier` whose parameters the options then override). Only
     what is given overrides: an option left out, or a bracket end the spec leaves
     out, keeps the spec certifier's own value (``--seed`` defaults to the spec
-    certifier's ``random_state``, else 0).
+    certifier's ``random_state``, else 0). Progress lines are the command line's
+    own: on unless ``--quiet``, whatever the spec certifier's ``verbose``.
 ``roacert benchmark {vdp,scalability,coverage}``
     Runs ``benchmarks/vdp_tightness.py``, ``scalability.py`` or ``coverage.py`` of a
     source checkout; arguments after the name are passed to the script.
@@ -345,17 +346,19 @@ def _looks(text):
 
 def _common(p, *, out_help):
     p.add_argument("--confidence", type=float, default=None,
-                   help="confidence of each level's upper bound (default 0.99)")
+                   help="confidence of each level's upper bound (default: the spec "
+                        "certifier's, else 0.99)")
     p.add_argument("--seed", type=int, default=None,
                    help="random seed (default: a spec certifier's random_state, else 0)")
     p.add_argument("--device", default=None, help='torch device of the chains, e.g. "cuda"')
     p.add_argument("--max-time", type=float, default=None, dest="max_time",
                    help="wall-time budget in seconds; the best level so far is reported")
     p.add_argument("--chains", type=int, default=None,
-                   help="number of Langevin chains (default 1024)")
+                   help="number of Langevin chains (default: the spec certifier's, "
+                        "else 1024)")
     p.add_argument("--looks", type=_looks, default=None,
-                   help='sequential looks per level: an int >= 1 or "auto" (the default: '
-                        "2 from 50 dimensions)")
+                   help='sequential looks per level: an int >= 1 or "auto" (default: the '
+                        "spec certifier's, else auto: 2 from 50 dimensions)")
     p.add_argument("--warm-start", action="store_true", dest="warm_start",
                    help="start part of each search level's chains from the previous "
                         "level's states (ROACertifier(warm_start=True))")
