@@ -413,9 +413,7 @@ class ROACertifier(BaseEstimator):
     @staticmethod
     def _check_block_count(sampler, blocks):
         """Refuse, before any work, a sampler too small for the tail bound."""
-        n = sampler.get_params().get("n_chains") if hasattr(sampler, "get_params") else None
-        size = (blocks.get_params().get("block_size") if hasattr(blocks, "get_params")
-                else None)
+        n, size = _chains_and_block(sampler, blocks)
         if not isinstance(n, Integral) or not isinstance(size, Integral):
             return
         if n < 1 or size < 1 or n < size:
@@ -495,10 +493,8 @@ class ROACertifier(BaseEstimator):
     # ------------------------------------------------------------------ one level
     def _look_sizes(self, sampler, dim, blocks=None):
         """Cumulative chain counts of the looks at one level (``None``: one look)."""
-        n = (sampler.get_params().get("n_chains") if hasattr(sampler, "get_params")
-             else None)
-        block = (blocks.get_params().get("block_size", 1) if hasattr(blocks, "get_params")
-                 else 1)
+        n, block = _chains_and_block(sampler, blocks)
+        block = 1 if block is None else block
         looks = self.looks
         if looks == "auto":
             looks = 2 if dim >= _AUTO_LOOKS_MIN_DIM else 1
@@ -970,6 +966,14 @@ class ROACertifier(BaseEstimator):
         if not isinstance(est, cls):
             raise ValueError(f"the record holds a {type(est).__name__}, not a {cls.__name__}")
         return est
+
+
+def _chains_and_block(sampler, blocks):
+    """``(n_chains, block_size)`` of the steps, ``None`` for what a step does not say."""
+    n = sampler.get_params().get("n_chains") if hasattr(sampler, "get_params") else None
+    size = (blocks.get_params().get("block_size") if hasattr(blocks, "get_params")
+            else None)
+    return n, size
 
 
 def _call_user(name, fn, x):

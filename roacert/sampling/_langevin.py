@@ -645,9 +645,9 @@ class LangevinSampler(BaseEstimator):
         for i in range(self.n_polish_steps):
             if stopped:
                 break
-            # only the chains still polishing are evaluated once they are fewer than
-            # three quarters (before, gathering them costs more than it saves:
-            # the others' tries are then computed and discarded)
+            # once fewer than three quarters of the chains are still polishing, only
+            # those are evaluated; above that, gathering them would cost more than
+            # it saves, and the frozen chains' tries are computed and discarded
             n_active = int(active.sum())
             ia = None if n_active > 0.75 * n else torch.nonzero(active)[:, 0]
 
