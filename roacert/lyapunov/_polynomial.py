@@ -99,8 +99,6 @@ class PolynomialLyapunov:
             nz = np.flatnonzero(row)
             var[t, : nz.size] = nz
             pw[t, : nz.size] = row[nz]
-        self._var = var
-        self._pw = pw
         if self.dim * (self.degree + 1) * E.shape[0] <= 200_000:
             sel = np.zeros((self.dim, self.degree + 1, E.shape[0]))
             for j in range(self.dim):

@@ -528,14 +528,13 @@ class LangevinSampler(BaseEstimator):
             q_scale = max(float(torch.abs(q).median()), 1e-300)
         return radius, q_scale
 
-    def _sample_chunk(self, region, n, seed, stop_on_counterexample, rays=None, warm=None,
-                      scales=None):
+    def _sample_chunk(self, region, n, seed, stop_on_counterexample, rays, warm, scales):
         """One independent batched run of ``n`` chains (the unit of parallelism).
 
-        ``scales`` is :meth:`scales` of the region (computed here when None).
+        ``scales`` is :meth:`scales` of the region, computed once per :meth:`sample`.
         """
         region.n_non_star_rays = 0
-        radius, q_scale = self.scales(region, rays) if scales is None else scales
+        radius, q_scale = scales
         gen = torch.Generator(device=torch.device(self.device))
         gen.manual_seed(int(seed))
         dim = region.dim
