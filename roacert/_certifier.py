@@ -204,18 +204,29 @@ class ROACertifier(BaseEstimator):
     Parameters
     ----------
     sampler : estimator or None, default=None
-        Exploration step with a ``sample(region)`` method; ``None`` uses
+        Exploration step: an estimator (``get_params``/``set_params``, so that it
+        can be cloned) with a ``random_state`` parameter and a ``sample(region)``
+        method returning a :class:`~roacert.sampling.SampleResult`; an
+        ``n_chains`` parameter enables ``looks``, a ``warm_start`` argument of
+        ``sample`` enables ``warm_start``. ``None`` uses
         :class:`~roacert.LangevinSampler` with its defaults. Cloned into
         ``sampler_``.
     block_maxima : estimator or None, default=None
-        Step with ``transform(values)``; ``None`` uses
+        Step with ``get_params`` and ``transform(values)``; ``None`` uses
         :class:`~roacert.BlockMaxima`. Cloned into ``block_maxima_``.
     tail_estimator : estimator or None, default=None
-        Step with ``fit(maxima, dimension=...)`` and ``upper_bound_``; ``None``
-        uses :class:`~roacert.GEVTailEstimator`. Cloned into ``tail_estimator_``.
+        Estimator with ``confidence`` and ``random_state`` parameters and
+        ``fit(maxima, dimension=...)`` setting ``upper_bound_`` (the level is
+        certified when it is negative). One that tests a GEV model sets
+        ``relies_on_gev_ = True`` (or reports ``gof_passed_``) and must then set
+        ``converged_`` and ``gof_passed_``, which the certifier checks;
+        ``shape_``, ``loc_``, ``scale_``, ``endpoint_``, ``gof_pvalue_`` and the
+        other diagnostics of :class:`~roacert.GEVTailEstimator` are reported when
+        present (NaN otherwise). ``None`` uses :class:`~roacert.GEVTailEstimator`.
+        Cloned into ``tail_estimator_``.
     search : estimator or None, default=None
-        Step with ``run(certify)``; ``None`` uses :class:`~roacert.BisectionSearch`.
-        Cloned into ``search_``.
+        Step with ``get_params`` and ``run(certify)``; ``None`` uses
+        :class:`~roacert.BisectionSearch`. Cloned into ``search_``.
     confidence : float or None, default=None
         Confidence of each level's upper bound. ``None`` keeps the tail
         estimator's own ``confidence`` (0.99 by default); a value here overrides it.
@@ -269,7 +280,9 @@ class ROACertifier(BaseEstimator):
         confirmation run did not take place). ``None`` means no budget.
     random_state : int, RandomState instance or None, default=None
         Seeds every level (the sampler's torch generator and the tail
-        estimator's bootstrap) through child seeds. Use an int to make
+        estimator's bootstrap) through child seeds; the steps' own
+        ``random_state`` parameters are replaced by these (as scikit-learn's
+        ensembles do with their base estimator's). Use an int to make
         :meth:`to_dict` records reproducible.
     verbose : int, default=0
         Print one progress line per level (level, stage, status, bound, largest
@@ -296,7 +309,12 @@ class ROACertifier(BaseEstimator):
         One row per level tried, in order.
     results_ : list of LevelResult
     sampler_, block_maxima_, tail_estimator_, search_ : estimators
-        The fitted (cloned) steps.
+        The validated clones of the steps (with ``confidence`` applied to the
+        tail estimator). Each level samples and fits fresh clones of
+        ``sampler_`` and ``tail_estimator_`` seeded by its own child seed, so
+        these two stay unfitted; each level's fitted figures are in
+        ``results_`` and ``history_``. ``search_`` holds the search's state
+        (its ``stopped_reason_``).
     n_features_in_ : int
         State dimension.
     fit_time_ : float
@@ -331,6 +349,10 @@ class ROACertifier(BaseEstimator):
     directly: there ``Vdot / V`` tends to the value of the linearization, which
     the chains see from outside.
 
+    A fitted certifier keeps a reference to ``V`` (:meth:`predict` evaluates it),
+    so it pickles only when ``V`` does (a lambda does not); :meth:`to_dict` is the
+    portable record of a certificate.
+
     References
     ----------
     P. Zanotta, P. Stinis, J. Drgona, "SCORE: Statistical Certification of Regions
@@ -338,10 +360,10 @@ class ROACertifier(BaseEstimator):
     """
 
     _parameter_constraints = {
-        "sampler": [HasMethods(["sample"]), None],
-        "block_maxima": [HasMethods(["transform"]), None],
-        "tail_estimator": [HasMethods(["fit"]), None],
-        "search": [HasMethods(["run"]), None],
+        "sampler": [HasMethods(["sample", "get_params", "set_params"]), None],
+        "block_maxima": [HasMethods(["transform", "get_params"]), None],
+        "tail_estimator": [HasMethods(["fit", "get_params", "set_params"]), None],
+        "search": [HasMethods(["run", "get_params"]), None],
         "confidence": [Interval(Real, 0, 1, closed="neither"), None],
         "region": [StrOptions(set(REGION_KINDS))],
         "confirm": ["boolean"],
@@ -399,19 +421,33 @@ class ROACertifier(BaseEstimator):
         return super().set_params(**params)
 
     def _build_steps(self):
+        """Validated clones of the four steps, before any work on the problem."""
         self._validate_params()
         sampler = clone(self.sampler) if self.sampler is not None else LangevinSampler()
         blocks = clone(self.block_maxima) if self.block_maxima is not None else BlockMaxima()
         tail = (clone(self.tail_estimator) if self.tail_estimator is not None
                 else GEVTailEstimator())
+        search = clone(self.search) if self.search is not None else BisectionSearch()
+        for name, step, needed in (("sampler", sampler, ("random_state",)),
+                                   ("tail_estimator", tail, ("confidence", "random_state"))):
+            # the certifier sets these per level (child seeds, the test's confidence)
+            missing = [p for p in needed if p not in step.get_params(deep=False)]
+            if missing:
+                raise TypeError(
+                    f"{name} {type(step).__name__} has no parameter "
+                    f"{', '.join(map(repr, missing))}: the certifier sets "
+                    f"{' and '.join(needed)} of its {name} at every level")
         if self.confidence is not None:
             tail.set_params(confidence=self.confidence)
-        search = clone(self.search) if self.search is not None else BisectionSearch()
+        for step in (sampler, blocks, tail, search):
+            # a step's own parameter errors now, not after the first level's sampling
+            if hasattr(step, "_parameter_constraints") and hasattr(step, "_validate_params"):
+                step._validate_params()
         return sampler, blocks, tail, search
 
     # ------------------------------------------------------------------ checks
     @staticmethod
-    def _check_block_count(sampler, blocks):
+    def _check_block_count(sampler, blocks, tail=None):
         """Refuse, before any work, a sampler too small for the tail bound."""
         n, size = _chains_and_block(sampler, blocks)
         if not isinstance(n, Integral) or not isinstance(size, Integral):
@@ -423,6 +459,12 @@ class ROACertifier(BaseEstimator):
                 f"n_chains={n} with block_size={size} gives {n // size} block maxima; the "
                 f"tail bound needs at least {MIN_BLOCK_MAXIMA}: use n_chains >= "
                 f"{MIN_BLOCK_MAXIMA * size} (the default is 1024) or a smaller block_size.")
+        k = _k_order(tail)
+        if k is not None and k > n // size:
+            raise ValueError(
+                f"tail_estimator k_order={k} exceeds the {n // size} block maxima of "
+                f"n_chains={n} with block_size={size}: use n_chains >= {k * size} or a "
+                "smaller k_order.")
 
     @staticmethod
     def _check_problem(system, V, dtype, device):
@@ -491,9 +533,14 @@ class ROACertifier(BaseEstimator):
         return dim, A
 
     # ------------------------------------------------------------------ one level
-    def _look_sizes(self, sampler, dim, blocks=None):
-        """Cumulative chain counts of the looks at one level (``None``: one look)."""
+    def _look_sizes(self, sampler, dim, blocks=None, tail=None):
+        """Cumulative chain counts of the looks at one level (``None``: one look).
+
+        A look needs ``_MIN_LOOK_BLOCKS`` block maxima, and at least the tail
+        estimator's ``k_order`` when it sets one.
+        """
         n, block = _chains_and_block(sampler, blocks)
+        min_blocks = max(_MIN_LOOK_BLOCKS, _k_order(tail) or 0)
         block = 1 if block is None else block
         looks = self.looks
         if looks == "auto":
@@ -501,10 +548,10 @@ class ROACertifier(BaseEstimator):
         if not isinstance(n, Integral) or looks == 1:
             return None
         # each look has 4 times the chains of the one before it, the last has all
-        # a look needs the tail fit's _MIN_LOOK_BLOCKS block maxima; smaller ones are dropped
+        # a look needs min_blocks block maxima; smaller ones are dropped
         fractions = [4.0 ** -(looks - 1 - k) for k in range(looks)]
         sizes = sorted({int(round(n * fr)) for fr in fractions[:-1]
-                        if round(n * fr) >= _MIN_LOOK_BLOCKS * int(block)} | {int(n)})
+                        if round(n * fr) >= min_blocks * int(block)} | {int(n)})
         return sizes if len(sizes) > 1 else None
 
     def _certify(self, rho, steps, geometry, seed, stage, warm=None, tests=1):
@@ -524,7 +571,7 @@ class ROACertifier(BaseEstimator):
         common = dict(rho=float(rho), confidence=stated, region=self.region,
                       seed=int(seed), stage=stage)
         kwargs = {} if warm is None else {"warm_start": warm}
-        sizes = self._look_sizes(sampler, region.dim, blocks)
+        sizes = self._look_sizes(sampler, region.dim, blocks, tail_proto)
         try:
             res, states = self._certify_looks(region, steps, seed, sizes, confidence,
                                               common, kwargs, t0, warm)
@@ -593,18 +640,32 @@ class ROACertifier(BaseEstimator):
         common["evidence"] = coverage_evidence(
             sample, region.manifold_dim, fitted_shape=shape if np.isfinite(shape) else None,
             n_blocks=len(maxima))
+        if not hasattr(tail, "upper_bound_"):
+            raise TypeError(f"tail_estimator {type(tail).__name__} set no upper_bound_ in fit")
+        # a tail estimator that tests a GEV model says so (relies_on_gev_, or by
+        # reporting gof_passed_); its fit must then report convergence and the test
+        relies_on_gev = bool(getattr(tail, "relies_on_gev_", hasattr(tail, "gof_passed_")))
+        missing = [a for a in ("converged_", "gof_passed_") if not hasattr(tail, a)]
+        if relies_on_gev and missing:
+            raise TypeError(
+                f"tail_estimator {type(tail).__name__} relies on a GEV model but set no "
+                f"{' or '.join(missing)} in fit: the certifier cannot check its fit")
+
+        def stat(name, default=np.nan):
+            return float(getattr(tail, name, default))
+
         stats = {
-            "shape": float(tail.shape_), "loc": float(tail.loc_), "scale": float(tail.scale_),
-            "endpoint": float(tail.endpoint_), "upper_bound": float(tail.upper_bound_),
-            "bound_profile": float(getattr(tail, "bound_profile_", np.nan)),
-            "bound_order_statistic": float(getattr(tail, "bound_order_statistic_", np.nan)),
-            "gof_pvalue": float(tail.gof_pvalue_), "n_blocks": int(len(maxima)),
-            "converged": bool(tail.converged_), "at_boundary": tail.at_boundary_,
-            "infinite_reason": tail.infinite_reason_,
+            "shape": stat("shape_"), "loc": stat("loc_"), "scale": stat("scale_"),
+            "endpoint": stat("endpoint_"), "upper_bound": float(tail.upper_bound_),
+            "bound_profile": stat("bound_profile_"),
+            "bound_order_statistic": stat("bound_order_statistic_"),
+            "gof_pvalue": stat("gof_pvalue_"), "n_blocks": int(len(maxima)),
+            "converged": bool(getattr(tail, "converged_", True)),
+            "at_boundary": getattr(tail, "at_boundary_", None),
+            "infinite_reason": getattr(tail, "infinite_reason_", None),
         }
         stats["bound_method"] = getattr(tail, "bound_method_", None)
         stats["atoms"] = getattr(tail, "atoms_", None)
-        relies_on_gev = bool(getattr(tail, "relies_on_gev_", True))
         bound = float(tail.upper_bound_)
         if np.isfinite(bound) and bound < sample.max_observed <= bound + _TIE_RTOL * max(
                 abs(bound), abs(sample.max_observed)):
@@ -614,13 +675,13 @@ class ROACertifier(BaseEstimator):
             bound = float(sample.max_observed)
             stats["upper_bound"] = bound
         if not np.isfinite(bound):
-            status, reason = "inconclusive", (tail.infinite_reason_
+            status, reason = "inconclusive", (stats["infinite_reason"]
                                               or "the upper bound is infinite")
         elif relies_on_gev and not tail.converged_:
             status, reason = "inconclusive", "the tail fit did not converge"
         elif relies_on_gev and not tail.gof_passed_:
             status, reason = "inconclusive", (
-                f"goodness of fit rejected the GEV model (p = {tail.gof_pvalue_:.3g})")
+                f"goodness of fit rejected the GEV model (p = {stats['gof_pvalue']:.3g})")
         elif bound < sample.max_observed:
             status, reason = "inconclusive", (
                 f"the upper bound {bound:.6g} lies below a value the sampler observed "
@@ -646,8 +707,13 @@ class ROACertifier(BaseEstimator):
         thousands and do not depend on the level.
         """
         steps = self._build_steps()
-        self._check_block_count(*steps[:2])
+        self._check_block_count(*steps[:3])
         dtype, device = _dtype_of(steps[0]), _device_of(steps[0])
+        try:
+            torch.zeros(1, dtype=dtype, device=device)
+        except (RuntimeError, AssertionError, TypeError) as exc:
+            raise ValueError(
+                f"sampler device={device!r} cannot be used on this machine: {exc}") from None
         dim, A = self._check_problem(system, V, dtype, device)
         H = _hessian_at_origin(V, dim)
         # an unstable or marginal linearization leaves nothing to certify; V's
@@ -703,6 +769,9 @@ class ROACertifier(BaseEstimator):
         self : ROACertifier
         """
         t_start = time.perf_counter()
+        # a fit that fails must not leave a previous fit's level attached to the new
+        # problem: the fitted state is rebuilt from nothing
+        self._clear_fit()
         steps, dim, geometry = self._prepare(system, V)
         rng = check_random_state(self.random_state)
         self.results_ = []
@@ -771,6 +840,18 @@ class ROACertifier(BaseEstimator):
                 f"could not be evaluated; the first: rho = {failed[0].rho:.6g}: "
                 f"{failed[0].reason}", RuntimeWarning, stacklevel=2)
         return self
+
+    def _clear_fit(self):
+        """Drop every fitted attribute (those ending in ``_``) and the fitted problem."""
+        for name in list(vars(self)):
+            if (name.endswith("_") and not name.startswith("__")) or name in ("_V",
+                                                                              "_identity"):
+                delattr(self, name)
+
+    def __sklearn_is_fitted__(self):
+        # fitted only once a fit has finished: an interrupted fit keeps history_
+        # and results_ (the levels finished so far) but no certified level
+        return hasattr(self, "certified_rho_")
 
     def _best_certified(self):
         # largest certified level below every level refuted by a counterexample
@@ -849,7 +930,7 @@ class ROACertifier(BaseEstimator):
         return inside.cpu().numpy()
 
     def score(self, X, y=None):
-        """Monte-Carlo share of states certified.
+        """Monte-Carlo share of the true region of attraction certified (greater is better).
 
         Parameters
         ----------
@@ -862,8 +943,19 @@ class ROACertifier(BaseEstimator):
         -------
         score : float
             With ``y``: the share of true-ROA states that are certified (an
-            estimate of the certified share kappa of the true ROA). Without
-            ``y``: the share of ``X`` that is certified.
+            estimate of the certified share kappa of the true ROA), in
+            ``[0, 1]``, when no certified state lies outside the true ROA. A
+            certificate that claims states outside it is wrong, whatever it
+            covers: it scores minus the share of the states outside the true ROA
+            that it claims, in ``[-1, 0)``, below every sound certificate. Without
+            ``y``: the share of ``X`` that is certified, a size that says nothing
+            of soundness (use it to compare certificates known to be sound).
+
+        Notes
+        -----
+        ``y`` is ground truth (e.g. from simulation): states near the boundary of
+        the true region that it mislabels can make a sound certificate score
+        negative only if the certified set reaches them.
         """
         inside = self.predict(X)
         if y is None:
@@ -873,6 +965,9 @@ class ROACertifier(BaseEstimator):
             raise ValueError(f"y must have shape {inside.shape}, got {y.shape}")
         if not np.any(y):
             raise ValueError("y marks no state as inside the region of attraction")
+        false = np.sum(inside & ~y)
+        if false:
+            return -float(false / np.sum(~y))
         return float(np.sum(inside & y) / np.sum(y))
 
     # ------------------------------------------------------------------ records
@@ -1018,6 +1113,12 @@ class _DimOnly:
 
 def _dtype_of(sampler):
     return resolve_dtype(getattr(sampler, "dtype", "float64"))
+
+
+def _k_order(tail):
+    """The tail estimator's ``k_order`` when it is an int, else None."""
+    k = tail.get_params().get("k_order") if hasattr(tail, "get_params") else None
+    return int(k) if isinstance(k, Integral) and not isinstance(k, bool) else None
 
 
 def _device_of(sampler):

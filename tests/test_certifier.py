@@ -4,7 +4,7 @@ import numpy as np
 import pandas as pd
 import pytest
 import torch
-from sklearn.base import clone
+from sklearn.base import BaseEstimator, clone
 from sklearn.model_selection import ParameterGrid
 
 from roacert import (
@@ -131,6 +131,15 @@ def test_predict_and_score(vdp_quad):
     kappa = cert.score(X, y)
     # exact share of the linearization quadratic at its exact level: 0.4719
     assert 0.40 < kappa <= 0.4719 + 0.03
+    # an over-claiming certificate scores below every sound one, whatever it covers
+    wrong = clone(cert)
+    wrong.__dict__.update(cert.__dict__)
+    wrong.certified_rho_ = 20 * cert.certified_rho_
+    claimed = wrong.predict(X)
+    assert claimed[y].all() and (claimed & ~y).any()
+    assert wrong.score(X, y) == -np.sum(claimed & ~y) / np.sum(~y)
+    assert -1 <= wrong.score(X, y) < 0 <= kappa
+    assert wrong.score(X) > cert.score(X)  # without y: a size, not a quality
     with pytest.raises(ValueError):
         cert.predict(X[:, :1])
     with pytest.raises(ValueError, match="finite; row 1"):
@@ -218,3 +227,50 @@ def test_confirmed_certificate_reports_its_test_confidence(vdp_quad):
     assert "at 0.996667" in cert.certificate_.reason
     search_rows = cert.history_[cert.history_.stage != "confirm"]
     assert (search_rows.test_confidence == 0.99).all()
+
+
+class _BoundOnly(BaseEstimator):
+    """A tail estimator with the documented minimum: two parameters and upper_bound_."""
+
+    def __init__(self, confidence=0.99, random_state=None):
+        self.confidence = confidence
+        self.random_state = random_state
+
+    def fit(self, maxima, dimension=None):
+        self.seen_ = (self.confidence, len(maxima))
+        est = GEVTailEstimator(confidence=self.confidence, random_state=self.random_state)
+        self.upper_bound_ = est.fit(maxima, dimension=dimension).upper_bound_
+        return self
+
+
+def test_a_tail_estimator_with_the_documented_minimum_works(vdp_quad):
+    system, V = vdp_quad
+    cert = _cert(random_state=0, tail_estimator=_BoundOnly(), confidence=0.95)
+    res = cert.certify_level(system, V, 1.0)
+    ref = _cert(random_state=0, confidence=0.95).certify_level(system, V, 1.0)
+    # the same bound as the default estimator's; the diagnostics it lacks are NaN
+    assert res.status == ref.status == "certified"
+    assert res.upper_bound == ref.upper_bound
+    assert np.isnan(res.tail["shape"]) and np.isnan(res.tail["gof_pvalue"])
+
+    class ClaimsGEV(_BoundOnly):
+        def fit(self, maxima, dimension=None):
+            self.relies_on_gev_ = True
+            return super().fit(maxima, dimension)
+
+    # one that says it relies on a GEV fit must report the fit's checks
+    with pytest.raises(TypeError, match="converged_ or gof_passed_"):
+        _cert(random_state=0, tail_estimator=ClaimsGEV()).certify_level(system, V, 1.0)
+
+
+def test_step_tags_say_what_the_steps_are():
+    from sklearn.utils import get_tags
+
+    # BlockMaxima reduces one 1-D sample; the sampler and the search hold
+    # parameters and are never fitted
+    tags = get_tags(BlockMaxima())
+    assert not tags.requires_fit and tags.input_tags.one_d_array
+    assert not tags.input_tags.two_d_array
+    assert not get_tags(LangevinSampler()).requires_fit
+    assert not get_tags(BisectionSearch()).requires_fit
+    assert get_tags(GEVTailEstimator()).requires_fit

@@ -6,7 +6,13 @@ import numpy as np
 import pytest
 import torch
 
-from roacert import BisectionSearch, BlockMaxima, LangevinSampler, ROACertifier
+from roacert import (
+    BisectionSearch,
+    BlockMaxima,
+    GEVTailEstimator,
+    LangevinSampler,
+    ROACertifier,
+)
 from roacert.exceptions import (
     NonFiniteValueError,
     NotAnEquilibriumError,
@@ -88,6 +94,74 @@ def test_too_few_chains_for_the_tail_bound_are_refused_before_any_level():
     with pytest.raises(ValueError, match="gives 4 block maxima"):
         ROACertifier(sampler=LangevinSampler(n_chains=64), block_maxima=BlockMaxima(
             block_size=16)).certify_level(STABLE, V2, 0.5)
+
+
+@pytest.mark.parametrize("params, match", [
+    (dict(tail_estimator__method="profil"), "method"),
+    (dict(tail_estimator__confidence="0.9"), "confidence"),
+    (dict(block_maxima__block_size="8"), "block_size"),
+    (dict(sampler__n_steps=-1), "n_steps"),
+    (dict(sampler__device=3), "device"),
+    (dict(sampler__device="nodev"), "device='nodev' cannot be used"),
+    (dict(tail_estimator__k_order=1000), "k_order=1000 exceeds the 128 block maxima"),
+])
+def test_step_parameters_are_checked_before_the_problem_is_touched(params, match):
+    # a typo in a step's parameter costs nothing: before, it surfaced after the
+    # first level's sampling (seconds to minutes at large N), some as a TypeError
+    calls = []
+    cert = ROACertifier(random_state=0).set_params(**params)
+    with pytest.raises(ValueError, match=match):
+        cert.fit(ODESystem(lambda x: calls.append(1) or -x, dim=2), V2)
+    assert not calls
+
+
+def test_looks_keep_at_least_k_order_block_maxima():
+    sampler = LangevinSampler(n_chains=4096)
+    blocks = BlockMaxima(block_size=8)
+    assert ROACertifier(looks=3)._look_sizes(sampler, 10, blocks) == [256, 1024, 4096]
+    # the first look's 32 block maxima are too few for k_order = 40: it is dropped
+    assert ROACertifier(looks=3)._look_sizes(sampler, 10, blocks,
+                                             GEVTailEstimator(k_order=40)) == [1024, 4096]
+    assert ROACertifier(looks=2)._look_sizes(sampler, 10, blocks,
+                                             GEVTailEstimator(k_order=200)) is None
+
+
+def test_steps_without_the_parameters_the_certifier_sets_are_refused():
+    class NoSeed(LangevinSampler):
+        def get_params(self, deep=True):
+            params = super().get_params(deep)
+            params.pop("random_state")
+            return params
+
+    with pytest.raises(TypeError, match="has no parameter 'random_state'"):
+        ROACertifier(sampler=NoSeed()).fit(STABLE, V2)
+
+    class NotAnEstimator:
+        def sample(self, region):
+            pass
+
+    with pytest.raises(ValueError, match="get_params"):
+        ROACertifier(sampler=NotAnEstimator()).fit(STABLE, V2)
+
+
+def test_a_failed_refit_leaves_no_certificate_of_the_previous_problem():
+    cert = _cert(random_state=0).fit(STABLE, V2)
+    assert cert.certified_rho_ > 0 and cert.predict([[0.5, 0.5]])[0]
+
+    def broken(x):
+        raise RuntimeError("boom")
+
+    with pytest.raises(SystemShapeError, match="boom"):
+        cert.fit(STABLE, broken)
+    # before, certified_rho_ of V2 stayed and predict applied it to the new V
+    for name in ("certified_rho_", "certificate_", "history_", "results_", "_V"):
+        assert not hasattr(cert, name)
+    from sklearn.exceptions import NotFittedError
+    from sklearn.utils.validation import check_is_fitted
+    with pytest.raises(NotFittedError):
+        check_is_fitted(cert)
+    with pytest.raises(NotFittedError):
+        cert.predict([[0.5, 0.5]])
 
 
 def test_block_size_larger_than_sample_is_refused():

@@ -332,6 +332,11 @@ class LangevinSampler(BaseEstimator):
         self.n_jobs = n_jobs
         self.random_state = random_state
 
+    def __sklearn_tags__(self):
+        tags = super().__sklearn_tags__()
+        tags.requires_fit = False  # a parameter container: sample() does the work
+        return tags
+
     def _dither(self):
         if self.dither == "auto":
             return 3e-3 if self.dtype == "float32" else 1e-3

@@ -77,6 +77,11 @@ class BisectionSearch(BaseEstimator):
         self.shrink = shrink
         self.max_expansions = max_expansions
 
+    def __sklearn_tags__(self):
+        tags = super().__sklearn_tags__()
+        tags.requires_fit = False  # a parameter container: run() does the work
+        return tags
+
     def run(self, certify):
         """Search with ``certify(rho, stage) -> bool`` (True when certified).
 

@@ -53,6 +53,15 @@ class BlockMaxima(BaseEstimator):
     def __init__(self, block_size=8):
         self.block_size = block_size
 
+    def __sklearn_tags__(self):
+        # a reduction of one 1-D sample (n values to n // block_size maxima), not a
+        # Pipeline transformer: it needs no fit and takes no 2-D feature matrix
+        tags = super().__sklearn_tags__()
+        tags.requires_fit = False
+        tags.input_tags.one_d_array = True
+        tags.input_tags.two_d_array = False
+        return tags
+
     def _validate_values(self, values):
         values = np.asarray(values, dtype=float)
         if values.ndim == 2 and values.shape[1] == 1:

@@ -167,6 +167,11 @@ class GEVTailEstimator(DensityMixin, BaseEstimator):
     that no chain visits is invisible to the fit and to the test ("an estimate of
     a bound is not a bound", Goodfellow 2018).
 
+    The estimator passes scikit-learn's ``check_estimator`` except
+    ``check_fit1d``: a 1-D array of block maxima is accepted by design (as
+    :class:`~sklearn.isotonic.IsotonicRegression` takes one), so pass
+    ``expected_failed_checks={"check_fit1d": "1-D input accepted"}``.
+
     References
     ----------
     Coles, S. (2001). An Introduction to Statistical Modeling of Extreme Values.
