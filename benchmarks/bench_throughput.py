@@ -109,6 +109,24 @@ def dense_case(n):
     return linear_quadratic_case(n, random_state=0)
 
 
+@functools.lru_cache(maxsize=None)
+def geometry(n):
+    """``(case, T, D, sphere)`` of :func:`dense_case`: its whitening, the seed directions
+    and whether the whitened level set is a sphere, computed once per process on the
+    CPU (seconds at large ``N``) and passed to every region a section builds."""
+    case = dense_case(n)
+    T = preconditioner(case.V, n)
+    probe = Region(case.system, case.V, 1.0, transform=T)
+    probe.seed_directions()
+    return case, T, probe._directions, probe.sphere
+
+
+def region_of(n, **kw):
+    """A :class:`Region` of ``dense_case(n)`` at level 1 from its cached geometry."""
+    case, T, D, _ = geometry(n)
+    return Region(case.system, case.V, 1.0, transform=T, directions=D, **kw)
+
+
 def per_width(region, n):
     """Columns of the structured path's product: ``N`` with ``Wy`` on a sphere, ``2 N``
     with ``[Py | Wy]`` otherwise."""
@@ -161,17 +179,14 @@ def throughput(args):
           f"{'limit':>7} {'ratio':>6} {'exec/useful':>11} {'exec ratio':>10}")
     rows = []
     for n in args.dims:
-        case = dense_case(n)
-        T = preconditioner(case.V, n)
-        width = per_width(Region(case.system, case.V, 1.0, transform=T), n)
+        width = n if geometry(n)[3] else 2 * n
         for dname in args.dtypes:
             dt = DTYPES[dname]
             paths = [("auto", "linear-quadratic")]
             if n in args.autograd_dims:
                 paths.append(("none", "autograd"))
             for structure, label in paths:
-                region = Region(case.system, case.V, 1.0, transform=T, dtype=dt,
-                                structure=structure, device=DEVICE)
+                region = region_of(n, dtype=dt, structure=structure, device=DEVICE)
                 for chains in args.chains:
                     steps = max(10, min(args.steps, int(args.steps * (500 / n) ** 2)))
                     # untimed warm-up: the region caches its seed rays on first use
@@ -213,12 +228,12 @@ class _PartTimer:
         self.parts, self.steps = {}, 0
 
     def _add(self, key, t0):
-        if torch.device(DEVICE).type == "cuda":
-            torch.cuda.synchronize()
+        _sync()
         self.parts[key] = self.parts.get(key, 0.0) + time.perf_counter() - t0
 
     def _timed(self, key, fn):
         def call(*a, **kw):
+            _sync()  # on CUDA, work queued before the part is not the part's
             t0 = time.perf_counter()
             out = fn(*a, **kw)
             self._add(key, t0)
@@ -240,6 +255,7 @@ class _PartTimer:
         phase = self._saved[2]
 
         def fused(region, y, n_steps, *, record, **kw):
+            _sync()
             t0 = time.perf_counter()
             steps, stopped = phase(region, y, n_steps, record=self._timed("record", record),
                                    **kw)
@@ -293,11 +309,9 @@ def breakdown(args):
           + f" {'rest':>6} {'limit':>6} {'ratio':>6} {'product only':>12} {'draw bound':>10}")
     rows = []
     for n in args.dims:
-        case = dense_case(n)
-        T = preconditioner(case.V, n)
         for dname in args.dtypes:
             dt = DTYPES[dname]
-            region = Region(case.system, case.V, 1.0, transform=T, dtype=dt, device=DEVICE)
+            region = region_of(n, dtype=dt, device=DEVICE)
             for chains in args.chains:
                 steps = max(10, min(5 * args.steps, int(5 * args.steps * (500 / n) ** 2)))
                 _langevin_only(chains, dname, 1, 0).sample(region)
@@ -331,8 +345,7 @@ def tail_fit(args):
     print(f"\n## Tail fit per level (confidence {args.confidence}, {load()})")
     n = 500 if 500 in args.fit_dims else args.fit_dims[0]
     case = dense_case(n)
-    region = Region(case.system, case.V, 1.0, transform=preconditioner(case.V, n),
-                    device=DEVICE)
+    region = region_of(n, device=DEVICE)
     values = LangevinSampler(n_chains=1024, device=DEVICE, random_state=0).sample(region).values
     maxima = BlockMaxima().fit_transform(values)
     times = []

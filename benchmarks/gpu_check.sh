@@ -10,8 +10,9 @@
 #   bench_throughput_cuda.log   GEMM limit, steps/s, ratio and step breakdown for
 #                               N in $DIMS, then tail-fit time and full-fit wall time
 #                               for N in $FIT_DIMS, float64 and float32
-# Each part has its own time limit (seconds: $T_TESTS, $T_THROUGHPUT, $T_FIT), so a
-# slow part cannot take the others' results with it; the defaults fit a 10-minute call.
+# Each part has its own time limit (seconds: $T_TESTS, $T_THROUGHPUT, $T_BREAKDOWN,
+# $T_FIT), so a slow part cannot take the others' results with it; the defaults fit a
+# 10-minute call. The exit status is 1 when any part failed or ran out of time.
 # DEVICE=cpu with small DIMS and FIT_DIMS runs the same script as a smoke test here.
 set -uo pipefail
 cd "$(dirname "$0")/.."
@@ -19,9 +20,10 @@ OUT=${OUT:-benchmarks/results}
 DEVICE=${DEVICE:-cuda}
 DIMS=${DIMS:-500 2000 5000}
 FIT_DIMS=${FIT_DIMS:-500 2000 5000}
-T_TESTS=${T_TESTS:-90}
-T_THROUGHPUT=${T_THROUGHPUT:-180}
-T_FIT=${T_FIT:-300}
+T_TESTS=${T_TESTS:-75}
+T_THROUGHPUT=${T_THROUGHPUT:-150}
+T_BREAKDOWN=${T_BREAKDOWN:-110}
+T_FIT=${T_FIT:-230}
 mkdir -p "$OUT"
 export PYTHONPATH="$PWD${PYTHONPATH:+:$PYTHONPATH}" PYTHONUNBUFFERED=1
 {
@@ -35,12 +37,20 @@ torch.cuda.is_available()); print('numpy', numpy.__version__, 'scipy', scipy.__v
 status=0
 timeout "$T_TESTS" python -m pytest -q -p no:cacheprovider tests/test_cuda.py 2>&1 \
     | tee "$OUT/gpu_tests.log" || status=1
+LOG="$OUT/bench_throughput_cuda.log"
+: > "$LOG"
+# one command per part, each appending to the log: a part's failure or time-out sets
+# the status here (inside a { } | tee group it would be lost in the subshell)
+part() {
+    local limit=$1
+    shift
+    timeout "$limit" python benchmarks/bench_throughput.py --device "$DEVICE" "$@" 2>&1 \
+        | tee -a "$LOG" || status=1
+}
 # shellcheck disable=SC2086  # the dimension lists are word lists on purpose
-{
-    timeout "$T_THROUGHPUT" python benchmarks/bench_throughput.py --device "$DEVICE" \
-        --dims $DIMS --autograd-dims 500 --skip tail fit rss || status=1
-    timeout "$T_FIT" python benchmarks/bench_throughput.py --device "$DEVICE" \
-        --fit-dims $FIT_DIMS --fit-dtypes float64 float32 --skip throughput breakdown rss \
-        || status=1
-} 2>&1 | tee "$OUT/bench_throughput_cuda.log"
+part "$T_THROUGHPUT" --dims $DIMS --autograd-dims 500 --skip breakdown tail fit rss
+# shellcheck disable=SC2086
+part "$T_BREAKDOWN" --dims $DIMS --chains 4096 --skip throughput tail fit rss
+# shellcheck disable=SC2086
+part "$T_FIT" --fit-dims $FIT_DIMS --fit-dtypes float64 float32 --skip throughput breakdown rss
 exit $status

@@ -7,6 +7,7 @@ It owns no mathematics: geometry is in :mod:`roacert._region`, exploration in
 
 from __future__ import annotations
 
+import functools
 import time
 import warnings
 from dataclasses import dataclass, field
@@ -521,9 +522,10 @@ class ROACertifier(BaseEstimator):
             raise NotPositiveDefiniteError(
                 f"V(x) = {vp.min():.3g} <= 0 at x = {bad} != 0: a Lyapunov candidate must be "
                 "positive away from the origin.")
-        A = _call_user("system", jacobian_at_origin, system)
+        A = _call_user("system", functools.partial(jacobian_at_origin, device=device), system)
         if not np.any(A):
-            x = torch.full((1, dim), 0.1, dtype=torch.float64, requires_grad=True)
+            x = torch.full((1, dim), 0.1, dtype=torch.float64, device=device,
+                           requires_grad=True)
             out = _call_user("system", system, x)
             if not out.requires_grad:
                 raise SystemShapeError(
@@ -715,7 +717,7 @@ class ROACertifier(BaseEstimator):
             raise ValueError(
                 f"sampler device={device!r} cannot be used on this machine: {exc}") from None
         dim, A = self._check_problem(system, V, dtype, device)
-        H = _hessian_at_origin(V, dim)
+        H = _hessian_at_origin(V, dim, device=device)
         # an unstable or marginal linearization leaves nothing to certify; V's
         # Hessian usually proves stability by Lyapunov's inequality at a sixth of
         # the cost of the eigenvalues (seconds at N in the thousands)

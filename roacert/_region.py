@@ -106,14 +106,17 @@ def resolve_dtype(dtype):
         raise ValueError(f"dtype must be 'float64' or 'float32', got {dtype!r}") from None
 
 
-def _hessian_at_origin(V, dim):
-    """Hessian of V at the origin (numpy, float64), or None if unavailable."""
+def _hessian_at_origin(V, dim, device="cpu"):
+    """Hessian of V at the origin (numpy, float64), or None if unavailable.
+
+    ``V`` is evaluated on ``device`` (that of a candidate whose parameters live on a GPU).
+    """
     method = getattr(V, "hessian_at_origin", None)
     if callable(method):
         return np.asarray(method(), dtype=float)
     if dim > 256:
         return None
-    zero = torch.zeros(dim, dtype=torch.float64)
+    zero = torch.zeros(dim, dtype=torch.float64, device=device)
 
     def scalar(x):
         return V(x.unsqueeze(0)).reshape(())
@@ -122,7 +125,7 @@ def _hessian_at_origin(V, dim):
         H = torch.autograd.functional.hessian(scalar, zero)
     except Exception:  # a candidate that is not twice differentiable at 0
         return None
-    return H.detach().numpy()
+    return H.detach().cpu().numpy()
 
 
 def _hook(obj, name):
@@ -134,7 +137,7 @@ def _hook(obj, name):
     return None if out is None else np.asarray(out, dtype=float)
 
 
-def preconditioner(V, dim, hessian="compute"):
+def preconditioner(V, dim, hessian="compute", device="cpu"):
     """Whitening matrix ``T`` (numpy, float64) with ``x = T @ y``.
 
     ``T = L^{-T}`` where ``L L^T = H / 2`` and ``H`` is the Hessian of ``V`` at the
@@ -151,13 +154,16 @@ def preconditioner(V, dim, hessian="compute"):
     hessian : "compute", ndarray of shape (dim, dim) or None, default="compute"
         An already computed Hessian of ``V`` at the origin, ``None`` for "not
         available", or ``"compute"`` to take it by autograd.
+    device : torch.device or str, default="cpu"
+        Where ``V`` is evaluated for ``"compute"`` (that of a candidate whose
+        parameters live on a GPU).
 
     Returns
     -------
     T : ndarray of shape (dim, dim)
         Upper triangular; pass it as ``Region(..., transform=T)``.
     """
-    H = _hessian_at_origin(V, dim) if isinstance(hessian, str) else hessian
+    H = _hessian_at_origin(V, dim, device) if isinstance(hessian, str) else hessian
     if H is None or not np.all(np.isfinite(H)):
         return np.eye(dim)
     P = 0.5 * (H + H.T) / 2.0
@@ -369,7 +375,8 @@ class Region:
             from roacert.systems._checks import jacobian_at_origin
 
             self._directions = linearization_directions(
-                jacobian_at_origin(self.system), _hessian_at_origin(self.V, self.dim),
+                jacobian_at_origin(self.system, device=self.device),
+                _hessian_at_origin(self.V, self.dim, device=self.device),
                 self._T_np)
         D = self._tensor(self._directions)
         return torch.cat([D, -D])

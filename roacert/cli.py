@@ -117,6 +117,9 @@ def _check_device(device):
         raise CLIError(f"--device {device!r} is not a torch device ({exc})") from None
     if dev.type == "cuda" and not torch.cuda.is_available():
         raise CLIError(f"--device {device!r}: CUDA is not available on this machine")
+    if dev.type == "cuda" and dev.index is not None and dev.index >= torch.cuda.device_count():
+        raise CLIError(f"--device {device!r}: this machine has "
+                       f"{torch.cuda.device_count()} CUDA device(s)")
 
 
 def _fit(cert, system, V, spec=None):

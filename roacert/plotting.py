@@ -59,9 +59,12 @@ def _grid(xlim, ylim, n_grid):
 
 
 def _eval_V(V, pts, chunk=200_000):
+    # a torch module is evaluated where its parameters are (e.g. on a GPU)
+    params = V.parameters() if isinstance(V, torch.nn.Module) else iter(())
+    device = next(params, torch.empty(0)).device
     out = []
     for i in range(0, pts.shape[0], chunk):
-        x = torch.as_tensor(pts[i:i + chunk], dtype=torch.float64)
+        x = torch.as_tensor(pts[i:i + chunk], dtype=torch.float64, device=device)
         with torch.no_grad():
             out.append(V(x).detach().cpu().numpy())
     return np.concatenate(out)

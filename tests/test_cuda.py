@@ -8,7 +8,8 @@ from roacert import LangevinSampler, ROACertifier
 from roacert._region import Region, preconditioner
 from roacert.ground_truth import linear_quadratic_case, separable_cubic_case
 
-pytestmark = pytest.mark.skipif(not torch.cuda.is_available(), reason="CUDA not available")
+pytestmark = [pytest.mark.cuda,
+              pytest.mark.skipif(not torch.cuda.is_available(), reason="CUDA not available")]
 
 
 @pytest.mark.parametrize("structure", ["auto", "none"])
@@ -47,7 +48,55 @@ def test_certificate_on_gpu():
     rho = 0.6 * case.rho_star
     exact = case.exact("sublevel", rho)
     for device in ("cpu", "cuda"):
-        cert = ROACertifier(sampler=LangevinSampler(device=device), random_state=0)
+        # the GPU's random stream is not the CPU's: at confidence 0.9999 the bound
+        # misses the exact value with probability at most 1e-4, not 1e-2
+        cert = ROACertifier(sampler=LangevinSampler(device=device), confidence=0.9999,
+                            random_state=0)
         res = cert.certify_level(case.system, case.V, rho)
         assert res.status == "certified", res.reason
         assert exact <= res.upper_bound <= exact + 0.05 * abs(exact)
+
+
+class _Field(torch.nn.Module):
+    """``f(x) = A x - x^3`` with its matrix as a parameter (moved with the module)."""
+
+    dim = 2
+
+    def __init__(self):
+        super().__init__()
+        self.A = torch.nn.Parameter(torch.tensor([[-1.0, 2.0], [-2.0, -1.0]],
+                                                 dtype=torch.float64))
+
+    def forward(self, x):
+        return x @ self.A.T - x ** 3
+
+
+class _Quadratic(torch.nn.Module):
+    def __init__(self):
+        super().__init__()
+        self.P = torch.nn.Parameter(torch.tensor([[2.0, 0.3], [0.3, 1.0]],
+                                                 dtype=torch.float64))
+
+    def forward(self, x):
+        return ((x @ self.P) * x).sum(1)
+
+
+def test_modules_whose_parameters_live_on_the_gpu():
+    from roacert._region import _hessian_at_origin
+    from roacert.systems import jacobian_at_origin
+
+    f, V = _Field().cuda(), _Quadratic().cuda()
+    # the checks at the origin evaluate the modules where they live (before, on the
+    # CPU: the Jacobian failed and the Hessian fell back silently to no whitening)
+    np.testing.assert_allclose(jacobian_at_origin(f, device="cuda"),
+                               [[-1.0, 2.0], [-2.0, -1.0]], atol=1e-12)
+    np.testing.assert_allclose(_hessian_at_origin(V, 2, device="cuda"),
+                               [[4.0, 0.6], [0.6, 2.0]], atol=1e-12)
+    res = {}
+    for device, (fd, Vd) in (("cpu", (_Field(), _Quadratic())), ("cuda", (f, V))):
+        cert = ROACertifier(sampler=LangevinSampler(n_chains=512, device=device),
+                            random_state=0)
+        res[device] = cert.certify_level(fd, Vd, 0.3)
+        assert res[device].status == "certified", res[device].reason
+    assert abs(res["cuda"].upper_bound - res["cpu"].upper_bound) <= 0.05 * abs(
+        res["cpu"].upper_bound)

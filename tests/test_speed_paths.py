@@ -169,6 +169,17 @@ def test_chunks_are_independent_runs_with_child_seeds():
     assert LangevinSampler(n_chains=4096, dtype="float32", memory_budget=2**26).chunk_sizes(
         2000) == LangevinSampler(n_chains=4096, memory_budget=2**27).chunk_sizes(2000)
     assert LangevinSampler(n_chains=1024).chunk_sizes(500) == [1024]
+    # "auto" is 512 MiB on the CPU
+    assert LangevinSampler(n_chains=4096).chunk_sizes(2000) == LangevinSampler(
+        n_chains=4096, memory_budget=512 * 2**20).chunk_sizes(2000) == [1366, 1365, 1365]
+
+
+def test_a_region_on_another_device_than_the_sampler_is_refused():
+    case = linear_quadratic_case(6, random_state=0)
+    region = Region(case.system, case.V, 1.0)
+    with pytest.raises(ValueError, match="region lives on cpu and the sampler's device is "
+                                         "'meta'"):
+        LangevinSampler(n_chains=100, device="meta").sample(region)
 
 
 def test_nonfinite_values_name_the_state():

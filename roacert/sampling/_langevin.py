@@ -90,6 +90,9 @@ class SampleResult:
 # by ``chunk_size="auto"`` to turn ``memory_budget`` into a chunk size.
 _WORKSET = 24
 
+# The working-set budget of one chunk on the CPU for memory_budget="auto" (512 MiB).
+_CPU_MEMORY_BUDGET = 512 * 2**20
+
 
 class LangevinSampler(BaseEstimator):
     """Batched projected Langevin chains that climb the monitored quantity.
@@ -205,9 +208,11 @@ class LangevinSampler(BaseEstimator):
         ``(chunk, dim)``) fits ``memory_budget``. The chunk layout depends on
         ``n_chains``, ``dim``, ``dtype``, ``chunk_size`` and ``memory_budget``
         only, never on ``n_jobs``, so results do not depend on the parallelism.
-    memory_budget : int, default=536870912
+    memory_budget : int or "auto", default="auto"
         Bytes one chunk may use for its working tensors when
-        ``chunk_size="auto"`` (512 MiB).
+        ``chunk_size="auto"``. ``"auto"`` is 512 MiB on the CPU and a quarter of
+        the GPU's total memory on CUDA (a property of the device, not of what is
+        free at the time, so the chunk layout stays reproducible).
     n_jobs : int or None, default=None
         Chunks run in parallel through :class:`joblib.Parallel`; ``None`` means 1
         unless inside a :func:`joblib.parallel_config` context, whose backend
@@ -292,7 +297,7 @@ class LangevinSampler(BaseEstimator):
         "dtype": [StrOptions({"float64", "float32"})],
         "device": [str, torch.device],
         "chunk_size": [Interval(Integral, 1, None, closed="left"), StrOptions({"auto"})],
-        "memory_budget": [Interval(Integral, 1, None, closed="left")],
+        "memory_budget": [Interval(Integral, 1, None, closed="left"), StrOptions({"auto"})],
         "n_jobs": [Integral, None],
         "random_state": ["random_state"],
     }
@@ -306,7 +311,7 @@ class LangevinSampler(BaseEstimator):
                  reseed_every=None, reseed_prob=0.1, linearization_starts=0.25,
                  n_seed_directions=32, seed_spread=0.1, warm_share=0.5, n_warm_steps=75,
                  dither="auto", precondition=True, dtype="float64",
-                 device="cpu", chunk_size="auto", memory_budget=512 * 2**20, n_jobs=None,
+                 device="cpu", chunk_size="auto", memory_budget="auto", n_jobs=None,
                  random_state=None):
         self.n_chains = n_chains
         self.n_steps = n_steps
@@ -363,12 +368,21 @@ class LangevinSampler(BaseEstimator):
         if self.chunk_size == "auto":
             itemsize = torch.finfo(self.torch_dtype).bits // 8
             per_chain = _WORKSET * int(dim) * itemsize
-            n_chunks = max(1, math.ceil(n * per_chain / int(self.memory_budget)))
+            n_chunks = max(1, math.ceil(n * per_chain / self._memory_budget()))
         else:
             n_chunks = math.ceil(n / int(self.chunk_size))
         n_chunks = min(n_chunks, n)
         base, extra = divmod(n, n_chunks)
         return [base + (1 if i < extra else 0) for i in range(n_chunks)]
+
+    def _memory_budget(self):
+        """``memory_budget`` in bytes (``"auto"`` resolved for the device)."""
+        if self.memory_budget != "auto":
+            return int(self.memory_budget)
+        device = torch.device(self.device)
+        if device.type == "cuda":
+            return int(torch.cuda.get_device_properties(device).total_memory) // 4
+        return _CPU_MEMORY_BUDGET
 
     def sample(self, region, *, stop_on_counterexample=True, warm_start=None):
         """Run all chains on ``region`` and return a :class:`SampleResult`.
@@ -396,6 +410,10 @@ class LangevinSampler(BaseEstimator):
             If a start ray or a chain's ray does not cross ``V = rho``.
         """
         self._validate_params()
+        if torch.empty(0, device=self.device).device != region.T.device:
+            raise ValueError(
+                f"the region lives on {region.T.device} and the sampler's device is "
+                f"{self.device!r}: build the region with device={self.device!r}")
         if self.n_jobs == 0:
             raise ValueError("n_jobs=0 runs nothing: use None or 1 (serial), a positive "
                              "number of workers, or -1 for all cores (joblib's convention).")
@@ -410,7 +428,10 @@ class LangevinSampler(BaseEstimator):
             chunks = [self._sample_chunk(copy.copy(region), sizes[0], int(seeds[0]), stop,
                                          rays, warm, scales)]
         else:
-            parallel = Parallel(n_jobs=self.n_jobs, return_as="generator")
+            # chunks on a GPU share its one context: threads, unless the user's
+            # parallel_config names a backend (a process would start its own)
+            prefer = "threads" if region.T.device.type == "cuda" else None
+            parallel = Parallel(n_jobs=self.n_jobs, return_as="generator", prefer=prefer)
             jobs = (delayed(self._sample_chunk)(copy.copy(region), size, int(seed), stop, rays,
                                                 warm, scales)
                     for size, seed in zip(sizes, seeds, strict=True))

@@ -21,7 +21,7 @@ def _system_dim(system):
     return int(dim)
 
 
-def jacobian_at_origin(system, dtype=torch.float64):
+def jacobian_at_origin(system, dtype=torch.float64, device="cpu"):
     """Jacobian ``A = df/dx(0)`` of the vector field at the origin.
 
     Parameters
@@ -30,6 +30,9 @@ def jacobian_at_origin(system, dtype=torch.float64):
         Maps ``(batch, dim)`` tensors to ``(batch, dim)`` tensors.
     dtype : torch.dtype, default=torch.float64
         Precision in which the Jacobian is taken by autograd.
+    device : torch.device or str, default="cpu"
+        Device of the origin the system is evaluated at (that of a system whose
+        parameters live on a GPU).
 
     Returns
     -------
@@ -42,7 +45,7 @@ def jacobian_at_origin(system, dtype=torch.float64):
     if isinstance(system, LinearSystem):
         return np.array(system.M, dtype=np.float64)
     dim = _system_dim(system)
-    x0 = torch.zeros(dim, dtype=dtype)
+    x0 = torch.zeros(dim, dtype=dtype, device=device)
 
     def f_single(z):
         return system(z.reshape(1, dim)).reshape(dim)
