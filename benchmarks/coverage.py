@@ -18,7 +18,11 @@ Four studies, each printed as a table:
     End to end with :meth:`ROACertifier.certify_level` on ground truth: dense linear
     systems (exact ``sup Vdot/V`` from the pencil) and rotated separable cubic systems
     (exact value at a coordinate vertex), repeated over seeds; then
-    :meth:`ROACertifier.fit` on the separable case against ``rho_star``.
+    :meth:`ROACertifier.fit` on the separable case against ``rho_star``. The
+    coverage and excess columns use the chains' bound (``upper_bound_chains``,
+    the statistical part): on a linear system the sup is the limit at the origin,
+    which the reported bound never goes below by construction (``core floor``
+    counts the levels where it was raised).
 ``basins``
     What the bound cannot see: chain results from two basins, the upper one (the
     true endpoint, 0) reached by a share ``p`` of the chains, the lower one 0.01
@@ -321,7 +325,8 @@ def e2e_study(quick, seeds):
         lin_dims, sep_dims = (10, 100, 500), (2, 10, 50)
     print(f"# sampler: {sampler!r}; confidence 0.99 (default); region sublevel")
     print(f"{'case':<22} {'N':>4} {'rho/rho*':>8} {'runs':>4} {'bound>=exact':>12} "
-          f"{'certified':>9} {'statuses':<28} {'med rel excess':>14} {'s/level':>8} {'warned':>6}")
+          f"{'certified':>9} {'statuses':<28} {'med rel excess':>14} {'s/level':>8} {'warned':>6} "
+          f"{'core floor':>10}")
     rows = []
     cases = [("linear_quadratic", N, None) for N in lin_dims]
     cases += [("separable_cubic", N, f) for N in sep_dims for f in (0.9, 1.1)]
@@ -342,9 +347,13 @@ def e2e_study(quick, seeds):
                 case.system, case.V, rho)
             dt = time.perf_counter() - t0
             res.append((lr, exact, dt))
-        valid = [lr.upper_bound >= ex for lr, ex, _ in res if lr.status != "rejected"]
-        exc = [(lr.upper_bound - ex) / abs(ex) for lr, ex, _ in res
-               if np.isfinite(lr.upper_bound)]
+        # the chains' bound, before the exact floor at the limit at the origin
+        chains = [lr.tail.get("upper_bound_chains", lr.upper_bound) for lr, _, _ in res]
+        valid = [b >= ex for b, (lr, ex, _) in zip(chains, res, strict=True)
+                 if lr.status != "rejected"]
+        exc = [(b - ex) / abs(ex) for b, (_, ex, _) in zip(chains, res, strict=True)
+               if np.isfinite(b)]
+        floored = sum(bool(lr.tail.get("core_floor")) for lr, _, _ in res)
         statuses = {}
         for lr, _, _ in res:
             statuses[lr.status] = statuses.get(lr.status, 0) + 1
@@ -356,7 +365,8 @@ def e2e_study(quick, seeds):
               f"{vtxt:>12} {sum(lr.certified for lr, _, _ in res):>9} {st:<28} "
               f"{(np.median(exc) if exc else math.nan):>14.2e} "
               f"{np.mean([d for _, _, d in res]):>8.1f} "
-              f"{sum(bool(lr.evidence.get('warning')) for lr, _, _ in res):>6}"
+              f"{sum(bool(lr.evidence.get('warning')) for lr, _, _ in res):>6} "
+              f"{floored:>10}"
               + (f"  WRONG CERTIFICATES: {wrong}" if wrong else ""))
         rows.append(dict(kind=kind, N=N, frac=frac, res=res))
 

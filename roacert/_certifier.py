@@ -325,7 +325,11 @@ class ROACertifier(BaseEstimator):
     -----
     What is exact: a counterexample (a state with ``V <= rho`` and ``Vdot >= 0``,
     rechecked in float64) proves that the level is *not* a valid Lyapunov
-    sublevel set. What is statistical: a certificate says that an upper
+    sublevel set. So does, for every level, a non-negative limit of ``Vdot / V``
+    at the origin (``core_rate``, from the Jacobian of ``f`` and the Hessian of
+    ``V``, when that is positive definite), with a counterexample found near the
+    origin; a negative ``core_rate`` is a lower bound of the supremum, and each
+    level's bound is raised to it when the chains' bound lies below. What is statistical: a certificate says that an upper
     confidence bound of the supremum of the monitored quantity, computed from
     independent chain results, is negative. Each chain contributes one value: its
     polished best state after one small random perturbation (the sampler's
@@ -574,6 +578,18 @@ class ROACertifier(BaseEstimator):
                       seed=int(seed), stage=stage)
         kwargs = {} if warm is None else {"warm_start": warm}
         sizes = self._look_sizes(sampler, region.dim, blocks, tail_proto)
+        x_core = region.core_counterexample()
+        if x_core is not None:
+            # Vdot / V tends to core_rate >= 0 at the origin: every level is refuted,
+            # here by an exact float64 counterexample near the origin, without sampling
+            res = LevelResult(
+                status="rejected", upper_bound=np.nan, counterexample=x_core,
+                max_observed=region.monitored_at(x_core),
+                reason=(f"counterexample near the origin: the linearization's Vdot / V "
+                        f"tends to {region.core_rate:.6g} >= 0 there (every level fails)"),
+                evidence={"core_rate": region.core_rate}, **common)
+            res.time_s = time.perf_counter() - t0
+            return res, np.empty((0, region.dim))
         try:
             res, states = self._certify_looks(region, steps, seed, sizes, confidence,
                                               common, kwargs, t0, warm)
@@ -676,6 +692,16 @@ class ROACertifier(BaseEstimator):
             # raising the bound to it is conservative
             bound = float(sample.max_observed)
             stats["upper_bound"] = bound
+        stats["upper_bound_chains"] = bound
+        stats["core_rate"] = np.nan if region.core_rate is None else region.core_rate
+        stats["core_floor"] = False
+        if region.core_rate is not None and np.isfinite(bound) and bound < region.core_rate:
+            # the supremum is at least the limit at the origin (exact, from the
+            # linearization), which the chains see only from outside the core:
+            # raising the bound to it is conservative
+            bound = float(region.core_rate)
+            stats["upper_bound"] = bound
+            stats["core_floor"] = True
         if not np.isfinite(bound):
             status, reason = "inconclusive", (stats["infinite_reason"]
                                               or "the upper bound is infinite")
@@ -694,8 +720,10 @@ class ROACertifier(BaseEstimator):
         else:
             status, reason = "certified", (
                 f"upper bound {bound:.4g} < 0 at {confidence:g} ({stats['bound_method']}"
-                + (", tied maxima: the monitored quantity is flat at its top)"
-                   if stats["atoms"] else ")"))
+                + (", tied maxima: the monitored quantity is flat at its top"
+                   if stats["atoms"] else "")
+                + (", raised to the limit at the origin" if stats["core_floor"] else "")
+                + ")")
         return LevelResult(status=status, reason=reason, upper_bound=bound,
                            counterexample=None, tail=stats,
                            maxima=np.asarray(maxima, dtype=float).copy(), **common)
@@ -725,10 +753,20 @@ class ROACertifier(BaseEstimator):
             check_hurwitz(A)
         transform = (preconditioner(V, dim, hessian=H)
                      if getattr(steps[0], "precondition", True) else None)
-        directions = (linearization_directions(A, H, transform)
-                      if getattr(steps[0], "linearization_starts", 0) else None)
+        # the linearization's stationary directions (start rays) and, where V's
+        # Hessian is positive definite, the limit of Vdot / V at the origin along the
+        # top one: a lower bound of the supremum on every sublevel set (the chains
+        # approach the origin only down to the core, and from outside)
+        core, directions = None, None
+        seeded = bool(getattr(steps[0], "linearization_starts", 0))
+        if H is not None and _positive_definite(H):
+            values, vecs = linearization_directions(A, H, transform, return_values=True)
+            core = (float(values[0]), vecs[0]) if np.isfinite(values[0]) else None
+            directions = vecs if seeded else None
+        elif seeded:
+            directions = linearization_directions(A, H, transform)
         geometry = Region(system, V, 1.0, kind=self.region, transform=transform, dtype=dtype,
-                          device=device, directions=directions)
+                          device=device, directions=directions, core=core)
         return steps, dim, geometry
 
     def certify_level(self, system, V, rho, random_state=None):
@@ -1115,6 +1153,18 @@ class _DimOnly:
 
 def _dtype_of(sampler):
     return resolve_dtype(getattr(sampler, "dtype", "float64"))
+
+
+def _positive_definite(H):
+    """Whether the symmetric part of ``H`` is positive definite (a Cholesky test)."""
+    H = np.asarray(H, dtype=float)
+    if not np.all(np.isfinite(H)):
+        return False
+    try:
+        np.linalg.cholesky(0.5 * (H + H.T))
+    except np.linalg.LinAlgError:
+        return False
+    return True
 
 
 def _k_order(tail):

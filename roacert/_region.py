@@ -57,6 +57,7 @@ import torch
 from roacert.exceptions import (
     NonFiniteValueError,
     NotPositiveDefiniteError,
+    RoacertError,
     UnboundedLevelSetError,
 )
 from roacert.lyapunov import lie_derivative
@@ -178,7 +179,7 @@ def preconditioner(V, dim, hessian="compute", device="cpu"):
     return np.ascontiguousarray(np.tril(inv).T)
 
 
-def linearization_directions(A, H=None, transform=None):
+def linearization_directions(A, H=None, transform=None, return_values=False):
     """Stationary directions of the linearised decay ratio, in whitened coordinates.
 
     Near the origin ``Vdot / V`` is the ratio of quadratic forms
@@ -197,9 +198,16 @@ def linearization_directions(A, H=None, transform=None):
         Hessian of ``V`` at the origin; ``None`` uses the identity.
     transform : ndarray of shape (dim, dim) or None, default=None
         Whitening matrix ``T`` (``x = T y``) of the region.
+    return_values : bool, default=False
+        Also return the eigenvalues: the values of the linearised ratio along the
+        directions. With ``H`` the true Hessian (positive definite), the largest
+        is the limit of ``Vdot / V`` at the origin along its direction, so the
+        supremum of ``Vdot / V`` over any ``{0 < V <= rho}`` is at least that.
 
     Returns
     -------
+    values : ndarray of shape (dim,)
+        Only with ``return_values``: the eigenvalues, decreasing.
     directions : ndarray of shape (dim, dim)
         Unit rows in whitened coordinates, by decreasing eigenvalue.
     """
@@ -212,16 +220,21 @@ def linearization_directions(A, H=None, transform=None):
     B = T.T @ P @ T
     W = 0.5 * (W + W.T)
     B = 0.5 * (B + B.T)
+    pencil = True
     if _is_sphere_form(B):
         # whitened by P itself (the default preconditioner): the pencil is W alone
-        _, vecs = np.linalg.eigh(W)
+        vals, vecs = np.linalg.eigh(W)
     else:
         try:
-            _, vecs = scipy.linalg.eigh(W, B)
+            vals, vecs = scipy.linalg.eigh(W, B)
         except (np.linalg.LinAlgError, ValueError):
-            _, vecs = np.linalg.eigh(W)
+            vals, vecs = np.linalg.eigh(W)
+            pencil = False  # B is not positive definite: W's values are not the ratio's
     vecs = vecs[:, ::-1].T
-    return vecs / np.linalg.norm(vecs, axis=1, keepdims=True)
+    vecs = vecs / np.linalg.norm(vecs, axis=1, keepdims=True)
+    if not return_values:
+        return vecs
+    return (vals[::-1] if pencil else np.full(dim, np.nan)), vecs
 
 
 def _check_level(rho):
@@ -255,6 +268,12 @@ class Region:
     directions : ndarray of shape (k, dim), optional
         Whitened start directions for :meth:`seed_directions`; computed from the
         linearisation (:func:`linearization_directions`) on first use if None.
+    core : tuple (rate, direction) or None, default=None
+        The limit of the monitored quantity at the origin and the whitened unit
+        direction along which it is reached: the largest value and the first
+        direction of ``linearization_directions(A, H, T, return_values=True)``
+        when ``H``, the Hessian of ``V`` at the origin, is positive definite.
+        Only the ``"sublevel"`` kind uses it: its supremum is at least ``rate``.
 
     Attributes
     ----------
@@ -263,10 +282,13 @@ class Region:
     sphere : bool
         True on the linear-quadratic path when the whitening makes ``V = |y|^2``
         (to :data:`SPHERE_TOL`): a step's product is then ``y Wy`` alone.
+    core_rate : float or None
+        The ``rate`` of ``core`` on the ``"sublevel"`` kind, else None.
     """
 
     def __init__(self, system, V, rho, kind="sublevel", transform=None,
-                 dtype=torch.float64, device="cpu", structure="auto", directions=None):
+                 dtype=torch.float64, device="cpu", structure="auto", directions=None,
+                 core=None):
         if kind not in REGION_KINDS:
             raise ValueError(f"region must be one of {REGION_KINDS}, got {kind!r}")
         if structure not in STRUCTURES:
@@ -292,6 +314,13 @@ class Region:
         self.n_non_star_rays = 0
         self._reference = None
         self._directions = None if directions is None else np.asarray(directions, dtype=float)
+        self.core_rate, self._core_direction = None, None
+        if core is not None and kind == "sublevel" and np.isfinite(core[0]):
+            direction = np.asarray(core[1], dtype=float).reshape(-1)
+            if direction.shape != (self.dim,) or not np.all(np.isfinite(direction)):
+                raise ValueError(f"core direction must be a finite ({self.dim},) vector")
+            self.core_rate = float(core[0])
+            self._core_direction = direction / np.linalg.norm(direction)
         self._seed_values = None
         self._T_inv = None
         self.path = "autograd"
@@ -865,6 +894,52 @@ class Region:
             "of the region: the level set is not bounded. Use a radially unbounded candidate "
             "or a smaller level."
         )
+
+    def core_counterexample(self, max_halvings=60):
+        """An exact counterexample near the origin when ``core_rate >= 0``, or None.
+
+        Along the core direction ``Vdot / V`` tends to ``core_rate``: when that is
+        not negative, points ``t u`` with ``t`` halved from the level's crossing
+        towards 0, on both signs of the direction, are checked in float64 by
+        :meth:`verify_counterexample` (the first that verifies is returned).
+
+        Returns
+        -------
+        x : ndarray of shape (dim,) or None
+        """
+        if self.core_rate is None or self.core_rate < 0:
+            return None
+        u = self._tensor(self._core_direction)[None]
+        for sign in (1.0, -1.0):
+            try:
+                t = float(self.radial_crossing(sign * u)[0])
+            except RoacertError:
+                continue
+            if not (math.isfinite(t) and t > 0):
+                continue
+            for k in range(max_halvings):
+                x = self.verify_counterexample(sign * u[0] * (t * 0.5 ** k))
+                if x is not None:
+                    return x
+        return None
+
+    def monitored_at(self, x):
+        """The monitored quantity at one state ``x`` (original coordinates), float64.
+
+        Parameters
+        ----------
+        x : array-like of shape (dim,)
+
+        Returns
+        -------
+        float
+            ``Vdot / V`` on the ``"sublevel"`` kind, ``Vdot`` on ``"boundary"``.
+        """
+        xs = torch.as_tensor(np.asarray(x, dtype=float), dtype=torch.float64,
+                             device=self.device).reshape(1, -1)
+        v, vdot = lie_derivative(self.system, self.V, xs)
+        v, vdot = float(v[0].detach()), float(vdot[0].detach())
+        return vdot / v if self.kind == "sublevel" else vdot
 
     def verify_counterexample(self, y):
         """Exact float64 re-check of a candidate counterexample.

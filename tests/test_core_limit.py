@@ -1,0 +1,68 @@
+"""The limit of Vdot / V at the origin: an exact floor of the bound and an exact refutation."""
+
+import numpy as np
+import pytest
+import scipy.linalg
+import torch
+
+from roacert import LangevinSampler, ROACertifier
+from roacert._region import linearization_directions
+from roacert.lyapunov import QuadraticLyapunov, lie_derivative
+from roacert.systems import ODESystem
+
+A = np.array([[-1.0, 2.0], [-2.0, -1.0]])
+P = np.array([[2.0, 0.3], [0.3, 1.0]])
+# a stabilising cubic: Vdot / V is largest at the origin, where it tends to the
+# top eigenvalue of the pencil (A^T P + P A, P)
+DAMPED = ODESystem(lambda x: x @ torch.as_tensor(A.T, dtype=x.dtype) - x ** 3, dim=2,
+                   name="damped")
+RATE = float(scipy.linalg.eigh(A.T @ P + P @ A, P, eigvals_only=True).max())
+
+
+def test_linearization_values_are_the_pencil_eigenvalues():
+    values, vecs = linearization_directions(A, 2 * P, return_values=True)
+    np.testing.assert_allclose(values, scipy.linalg.eigh(A.T @ P + P @ A, P,
+                                                          eigvals_only=True)[::-1])
+    # the first direction (whitened by the identity here) attains the top value
+    x = vecs[0]
+    assert x @ (A.T @ P + P @ A) @ x / (x @ P @ x) == pytest.approx(values[0], rel=1e-12)
+
+
+@pytest.mark.parametrize("rho", [0.1, 0.3, 1.0])
+def test_the_bound_is_never_below_the_limit_at_the_origin(rho):
+    # The chains approach the origin only down to the core {V < 1e-6 rho} and from
+    # outside; before, their bound fell below the supremum (RATE, reached as x -> 0)
+    # in most of these runs, and at rho = 0.3 the level was not certified ("the
+    # bound lies below a value the sampler observed")
+    for seed in range(2):
+        cert = ROACertifier(sampler=LangevinSampler(n_chains=512), random_state=seed)
+        res = cert.certify_level(DAMPED, QuadraticLyapunov(P), rho)
+        assert res.status == "certified", res.reason
+        assert res.tail["core_rate"] == pytest.approx(RATE, rel=1e-12)
+        assert res.upper_bound >= res.tail["core_rate"]
+        assert res.upper_bound >= res.tail["upper_bound_chains"]
+        assert res.tail["core_floor"] == (res.tail["upper_bound_chains"] < RATE)
+
+
+def test_a_positive_limit_at_the_origin_refutes_every_level_exactly():
+    # A is Hurwitz but V = |x|^2 is not a Lyapunov function of it: Vdot > 0 near the
+    # origin along the top direction, and the strong cubic hides it further out
+    M = np.array([[-1.0, 10.0], [0.0, -1.0]])
+    system = ODESystem(lambda x: x @ torch.as_tensor(M.T, dtype=x.dtype)
+                       - 2000.0 * x * (x ** 2).sum(1, keepdim=True), dim=2, name="hidden")
+    V = QuadraticLyapunov(np.eye(2))
+    res = ROACertifier(random_state=0).certify_level(system, V, 4.0)
+    assert res.status == "rejected" and res.reason.startswith("counterexample near the origin")
+    x = torch.as_tensor(res.counterexample, dtype=torch.float64)[None]
+    v, vdot = lie_derivative(system, V, x)
+    assert 0 < float(v[0]) <= 4.0 and float(vdot[0]) >= 0
+    assert res.max_observed == pytest.approx(float(vdot[0] / v[0]))
+    cert = ROACertifier(random_state=0).fit(system, V)
+    assert cert.certified_rho_ == 0.0
+    assert (cert.history_.status == "rejected").all()
+
+
+def test_the_boundary_formulation_has_no_core():
+    res = ROACertifier(region="boundary", sampler=LangevinSampler(n_chains=256),
+                       random_state=0).certify_level(DAMPED, QuadraticLyapunov(P), 0.3)
+    assert np.isnan(res.tail["core_rate"]) and not res.tail["core_floor"]
