@@ -13,7 +13,7 @@ The main entry point is :class:`ROACertifier`::
 """
 
 from roacert._certifier import LevelResult, ROACertifier
-from roacert._record import fingerprint, load_certificate
+from roacert._record import check_certificate, fingerprint, load_certificate
 from roacert._version import __version__
 from roacert.sampling import LangevinSampler
 from roacert.search import BisectionSearch
@@ -27,6 +27,7 @@ __all__ = [
     "GEVTailEstimator",
     "BisectionSearch",
     "load_certificate",
+    "check_certificate",
     "fingerprint",
     "__version__",
 ]

@@ -329,9 +329,10 @@ class ROACertifier(BaseEstimator):
     at the origin (``core_rate``, from the Jacobian of ``f`` and the Hessian of
     ``V``, when that is positive definite), with a counterexample found near the
     origin; a negative ``core_rate`` is a lower bound of the supremum, and each
-    level's bound is raised to it when the chains' bound lies below. What is statistical: a certificate says that an upper
-    confidence bound of the supremum of the monitored quantity, computed from
-    independent chain results, is negative. Each chain contributes one value: its
+    level's bound is raised to it when the chains' bound lies below. What is
+    statistical: a certificate says that an upper confidence bound of the
+    supremum of the monitored quantity, computed from independent chain
+    results, is negative. Each chain contributes one value: its
     polished best state after one small random perturbation (the sampler's
     ``dither``), so the values follow a continuous law whose right endpoint is
     the local maximum the chain reached. The default bound is the order-statistic

@@ -371,6 +371,58 @@ def load_certificate(source):
     return check_record(record)
 
 
+def check_certificate(record, system, V):
+    """The certified level of a record, once it is shown to be about ``system`` and ``V``.
+
+    A record states a level for the system and candidate it was fitted on; this
+    compares their SHA-256 fingerprints (:func:`fingerprint`, stored by
+    :meth:`ROACertifier.to_dict`) with those of ``system`` and ``V``, so that a
+    certificate is never applied to another problem by mistake.
+
+    Parameters
+    ----------
+    record : dict or str or path-like
+        Output of :meth:`ROACertifier.to_dict`, or JSON text / a file from
+        :meth:`ROACertifier.to_json`.
+    system : callable with int attribute ``dim``
+    V : callable
+
+    Returns
+    -------
+    certified_rho : float
+        The record's level: ``{V <= certified_rho}`` is the certified set (at the
+        record's ``confidence``; see its ``confirmed`` and ``certificate``).
+
+    Raises
+    ------
+    ValueError
+        If the record is not a certificate record, has no fingerprint of the
+        system or candidate (fingerprinting failed when it was written), or a
+        fingerprint differs. Within the scope documented in :func:`fingerprint`
+        equal fingerprints mean the same function; a differing one may also come
+        from the same function written differently, or from another Python,
+        numpy or torch version: refit then (:meth:`ROACertifier.from_record`).
+    """
+    record = check_record(record) if isinstance(record, dict) else load_certificate(record)
+    for key, obj in (("system", system), ("candidate", V)):
+        entry = record.get(key)
+        stored = entry.get("fingerprint") if isinstance(entry, dict) else None
+        if not isinstance(stored, str):
+            why = entry.get("error") if isinstance(entry, dict) else None
+            raise ValueError(f"the record has no fingerprint of its {key}"
+                             + (f" ({why})" if why else "")
+                             + ": it cannot be matched to this problem; refit instead")
+        now = fingerprint(obj)
+        if now != stored:
+            raise ValueError(
+                f"the record's {key} fingerprint {stored[:12]} differs from this {key}'s "
+                f"{now[:12]} (the record's: {entry.get('repr', '?')}; this one: "
+                f"{describe(obj)['repr']}): the certificate is about another {key}, or the "
+                "same one written differently or under other library versions; refit "
+                "(ROACertifier.from_record(record).fit(system, V))")
+    return float(record["certified_rho"])
+
+
 def check_record(record):
     """Validate a certificate record's kind and format; return it.
 

@@ -274,3 +274,87 @@ def test_step_tags_say_what_the_steps_are():
     assert not get_tags(LangevinSampler()).requires_fit
     assert not get_tags(BisectionSearch()).requires_fit
     assert get_tags(GEVTailEstimator()).requires_fit
+
+
+class _StubTail(BaseEstimator):
+    """A tail estimator with a fixed answer: the certifier's decision alone is tested."""
+
+    def __init__(self, confidence=0.99, random_state=None, bound=-1.0, gof=True):
+        self.confidence = confidence
+        self.random_state = random_state
+        self.bound = bound
+        self.gof = gof
+
+    def fit(self, maxima, dimension=None):
+        self.upper_bound_ = float(self.bound)
+        self.gof_pvalue_ = 0.5 if self.gof else 0.001
+        self.gof_passed_ = bool(self.gof)
+        self.converged_ = True
+        self.relies_on_gev_ = True
+        return self
+
+
+@pytest.mark.parametrize("bound, gof", [(-1.0, False), (0.0, True)])
+def test_a_rejected_fit_or_a_zero_bound_never_certifies(bound, gof):
+    # f = -x, V = |x|^2: Vdot / V = -2 everywhere, so a bound of -1 lies above every
+    # observed value; a GEV model that failed its test, or a bound that is not
+    # negative, must leave the level inconclusive
+    system = ODESystem(lambda x: -x, dim=2)
+    cert = ROACertifier(sampler=LangevinSampler(n_chains=80, n_steps=5, n_polish_steps=0),
+                        tail_estimator=_StubTail(bound=bound, gof=gof), random_state=0)
+    res = cert.certify_level(system, QuadraticLyapunov(np.eye(2)), 1.0)
+    assert res.status == "inconclusive", res.reason
+    good = clone(cert).set_params(tail_estimator=_StubTail()).certify_level(
+        system, QuadraticLyapunov(np.eye(2)), 1.0)
+    assert good.status == "certified"
+
+
+def _scripted(monkeypatch, script):
+    """Replace each level's work by the statuses of ``script``, in order."""
+    from roacert._certifier import LevelResult, _TimeBudgetExceeded
+
+    calls = []
+
+    def fake(self, rho, steps, geometry, seed, stage, warm=None, tests=1):
+        calls.append(rho)
+        status = script[len(calls) - 1]
+        if status == "timeout":
+            raise _TimeBudgetExceeded
+        res = LevelResult(rho=float(rho), status=status, reason=status,
+                          upper_bound=-1.0 if status == "certified" else np.inf,
+                          max_observed=-2.0, counterexample=None, confidence=0.99,
+                          region="sublevel", stage=stage)
+        return res, np.zeros((0, 2))
+
+    monkeypatch.setattr(ROACertifier, "_certify", fake)
+    return calls
+
+
+class _ListSearch(BaseEstimator):
+    """A search that asks about ``levels`` in order and answers ``answer``."""
+
+    def __init__(self, levels=(1.0, 2.0, 3.0, 4.0), answer=3.0):
+        self.levels = levels
+        self.answer = answer
+
+    def run(self, certify):
+        for r in self.levels:
+            certify(r, "grid")
+        return self.answer
+
+
+def test_a_budget_stop_never_returns_a_level_above_a_refuted_one(monkeypatch):
+    # a custom search may ask about a level above one refuted by a counterexample
+    _scripted(monkeypatch, ["certified", "rejected", "certified", "timeout"])
+    cert = ROACertifier(search=_ListSearch(), max_time=1e6, random_state=0).fit(
+        ODESystem(lambda x: -x, dim=2), QuadraticLyapunov(np.eye(2)))
+    assert cert.certified_rho_ == 1.0
+
+
+def test_the_certificate_is_the_result_that_certified(monkeypatch):
+    # a search that asks about one level twice: the certificate is the certified run
+    _scripted(monkeypatch, ["certified", "inconclusive"])
+    cert = ROACertifier(search=_ListSearch(levels=(1.0, 1.0), answer=1.0), confirm=False,
+                        random_state=0).fit(ODESystem(lambda x: -x, dim=2),
+                                            QuadraticLyapunov(np.eye(2)))
+    assert cert.certificate_ is not None and cert.certificate_.certified

@@ -14,6 +14,7 @@ from roacert import (
     BisectionSearch,
     LangevinSampler,
     ROACertifier,
+    check_certificate,
     fingerprint,
     load_certificate,
 )
@@ -291,3 +292,20 @@ def test_level_result_keeps_its_block_maxima(fitted):
     assert res.upper_bound >= res.maxima.max()
     rejected = next(r for r in cert.results_ if r.status == "rejected")
     assert rejected.maxima is None
+
+
+def test_a_certificate_is_applied_only_to_its_own_problem(fitted, tmp_path):
+    system, V, cert = fitted
+    path = tmp_path / "cert.json"
+    cert.to_json(path)
+    assert check_certificate(path, system, V) == cert.certified_rho_
+    assert check_certificate(cert.to_dict(), VanDerPol(), QuadraticLyapunov(V.P.copy())) == \
+        cert.certified_rho_  # equal objects, equal fingerprints
+    with pytest.raises(ValueError, match="candidate fingerprint .* differs"):
+        check_certificate(path, system, QuadraticLyapunov(2 * V.P))
+    with pytest.raises(ValueError, match="system fingerprint .* differs"):
+        check_certificate(path, VanDerPol(mu=1.5), V)
+    record = cert.to_dict()
+    record["candidate"] = {"repr": "?", "fingerprint": None, "error": "fingerprint failed"}
+    with pytest.raises(ValueError, match="no fingerprint of its candidate"):
+        check_certificate(record, system, V)

@@ -315,3 +315,30 @@ def test_float32_run_returns_the_float64_counterexample_it_reports():
     assert res.status == "rejected" and res.counterexample is not None
     x = res.counterexample
     assert 1.0 < x @ x <= 2.0  # Vdot = 2 |x|^2 (|x|^2 - 1) >= 0 there, in float64
+
+
+class _DeadZone:
+    """``f = -x max(0, 1 - |x|^2)``: stable inside the unit ball, equilibria outside."""
+
+    dim = 2
+
+    def __call__(self, x):
+        return -x * torch.clamp(1.0 - (x * x).sum(dim=1, keepdim=True), min=0.0)
+
+
+def _square_norm(x):
+    return (x * x).sum(dim=1)
+
+
+def test_a_state_where_vdot_is_exactly_zero_is_a_counterexample():
+    # the equilibria outside the basin have Vdot = 0 exactly: Vdot >= 0 refutes
+    cert = ROACertifier(sampler=LangevinSampler(n_chains=160, n_steps=30,
+                                                n_polish_steps=30), random_state=0)
+    res = cert.certify_level(_DeadZone(), _square_norm, 2.0)
+    assert res.status == "rejected", res.reason
+    assert res.counterexample is not None
+    # and the run stops at the starts, where such states already are
+    from roacert._region import Region
+    sample = LangevinSampler(n_chains=64, n_steps=50, random_state=0).sample(
+        Region(_DeadZone(), _square_norm, 2.0))
+    assert sample.counterexample is not None and sample.n_steps_run == 0

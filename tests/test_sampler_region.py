@@ -175,3 +175,29 @@ def test_a_chains_result_does_not_depend_on_the_other_chains():
     assert c.diagnostics["n_chunks"] == 3
     for key in ("radius", "q_scale"):
         assert a.diagnostics[key] == b.diagnostics[key] == c.diagnostics[key]
+
+
+def test_polishing_reaches_polish_tol():
+    # dense 30-D linear case with its exact supremum; undithered polished values: a
+    # chain freezes when its gain over 25 steps is below polish_tol (1e-8, relative
+    # to q_scale), and 90% of them end within it (4e-11 measured; freezing at
+    # 1e4 polish_tol gave 1e-6)
+    n = 30
+    case = linear_quadratic_case(n, random_state=0)
+    region = Region(case.system, case.V, 1.0, transform=preconditioner(case.V, n))
+    res = LangevinSampler(n_chains=128, n_steps=20, dither=0, linearization_starts=0,
+                          random_state=0).sample(region)
+    gap = (case.ratio_max - res.local_maxima) / res.diagnostics["q_scale"]
+    assert np.quantile(gap, 0.9) <= 1e-8
+
+
+def test_interior_points_are_free():
+    # a point a relative 1e-6 inside the level set is not on its boundary: the
+    # tangent-cone projection leaves every direction unchanged there
+    case = linear_quadratic_case(3, random_state=0)
+    region = Region(case.system, case.V, 1.0, transform=preconditioner(case.V, 3))
+    y = torch.tensor([[0.6, 0.0, 0.0]], dtype=torch.float64)
+    y = y * torch.sqrt(1.0 / region.value(y))[:, None] * (1 - 1e-6) ** 0.5
+    q, g, v, nrm = region.evaluate(y)
+    assert v[0] < region.rho * (1 - 1e-7)
+    np.testing.assert_array_equal(region.project(nrm.clone(), v, nrm).numpy(), nrm.numpy())

@@ -82,3 +82,11 @@ def test_stopped_reason_says_how_the_search_ended():
     assert rho == 0.0 and "no level was certified" in why
     rho, why = run(1.7, max_iter=2)
     assert rho < 1.7 and "max_iter=2" in why
+
+
+def test_bisection_stops_when_the_bracket_is_within_rtol_of_its_lower_end():
+    # (hi - lo) <= rtol * lo, as documented: with rtol = 0.5 the bracket
+    # [1.0, 1.6] is bisected once more (to 1.3), [1.3, 1.6] is not
+    rho = BisectionSearch(initial_level=1.0, rtol=0.5, growth=1.6).run(
+        lambda r, stage: r <= 1.5)
+    assert rho == pytest.approx(1.3)

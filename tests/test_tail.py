@@ -184,3 +184,21 @@ class TestBlockMaxima:
         assert clone(bm).get_params()["block_size"] == 3
         with pytest.raises(ValueError):
             BlockMaxima(block_size=4).transform(np.arange(3.0))
+
+
+def test_endpoint_is_mu_minus_sigma_over_xi_and_equivariant():
+    # an algebraic identity (rounding only), and the fit sees the same standardised
+    # sample after an affine map of the data
+    x = gev_rvs(-0.4, 0.0, 1.0, size=200, random_state=0)
+    f = gev_fit(x)
+    assert f.shape < 0
+    np.testing.assert_allclose(f.endpoint, f.loc - f.scale / f.shape, rtol=1e-10)
+    g = gev_fit(3.0 * x + 5.0)
+    np.testing.assert_allclose(g.endpoint, 3.0 * f.endpoint + 5.0, rtol=1e-8)
+
+
+def test_a_gumbel_sample_has_no_finite_profile_bound_and_says_why():
+    from roacert.tail import profile_endpoint_bound
+
+    b = profile_endpoint_bound(stats.gumbel_r.rvs(size=200, random_state=3), 0.99)
+    assert b.value == math.inf and "Gumbel" in b.reason

@@ -85,3 +85,23 @@ def test_default_statistic_detects_two_basin_mixture():
         est = GEVTailEstimator(n_gof_bootstrap=99, random_state=int(rng.integers(1000)))
         rej += not est.fit(x).gof_passed_
     assert rej >= 21
+
+
+def test_anderson_darling_statistic_is_the_textbook_formula():
+    from roacert.tail._gof import _edf_statistics
+
+    u = np.array([[0.1, 0.5, 0.7, 0.95]])
+    n, i, us = 4, np.arange(1, 5), np.sort(u[0])
+    ref = -n - np.sum((2 * i - 1) * (np.log(us) + np.log(1 - us[::-1]))) / n
+    np.testing.assert_allclose(_edf_statistics(u, "ad")[0], ref, rtol=1e-12)
+
+
+def test_the_pvalue_of_a_clear_misfit_is_small():
+    # one sample of the slow power study's mixture: the calibration tests cannot see
+    # a p-value computed as 1 - p (also uniform under H0); this one can (0.01 = 1/100
+    # here, the smallest value 99 bootstrap refits give)
+    rng = np.random.default_rng(11)
+    mix = rng.uniform(size=100) < 0.7
+    x = np.where(mix, gev_rvs(-0.5, 0, 1, size=100, random_state=rng),
+                 gev_rvs(-0.5, 2.5, 0.3, size=100, random_state=rng))
+    assert gof_pvalue(x, statistic="ad", n_boot=99, random_state=0).pvalue <= 0.05
