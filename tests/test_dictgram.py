@@ -71,3 +71,22 @@ def test_sample_radius_is_used_and_degree_one_works():
     assert V.sample_radius_ == 2.0
     np.testing.assert_allclose(V.Q_, QuadraticLyapunov.from_linearization(system).P,
                                rtol=1e-9)
+
+
+def test_evaluation_keeps_the_fingerprint_and_the_monomials():
+    from roacert import fingerprint
+    from roacert.lyapunov._dictgram import _degree_blocks, _monomial_tree, _monomials
+
+    V = DictGramLyapunov(degree=4, n_iter=20, n_samples=500, random_state=0).fit(
+        LinearSystem(-np.eye(3)))
+    before = fingerprint(V)
+    x = torch.randn(5, 3, dtype=torch.float64, generator=torch.Generator().manual_seed(0))
+    V(x)
+    assert fingerprint(V) == before  # the cached index tensors are not hashed
+    # the host-side degree blocks give the dictionary the block search gives
+    _, parent, last = _monomial_tree(3, 4)
+    assert _degree_blocks(parent, 3) == [6, 10, 15]  # C(3+k-1, k) monomials of degree k
+    z = _monomials(x, torch.as_tensor(parent), torch.as_tensor(last))
+    exps = _monomial_tree(3, 4)[0]
+    ref = torch.stack([torch.prod(x ** torch.as_tensor(e), dim=1) for e in exps], dim=1)
+    torch.testing.assert_close(z, ref, rtol=1e-12, atol=0)

@@ -71,21 +71,35 @@ def _monomial_tree(dim, degree):
     return exps, parent, last
 
 
-def _monomials(x, parent, last):
-    """Evaluate the dictionary ``z(x)`` of :func:`monomial_exponents`, batched."""
-    z = x
-    start = 0  # index in z of the first monomial of the previous degree
-    count = x.shape[1]
-    n_done = 0
+def _degree_blocks(parent, dim):
+    """Sizes of the degree blocks of the monomials above degree 1 (host arithmetic)."""
+    parent = np.asarray(parent.cpu() if isinstance(parent, torch.Tensor) else parent)
+    sizes = []
+    start, count, n_done = 0, dim, 0
     while n_done < parent.shape[0]:
         # Monomials of the next degree have parents among the previous degree's block.
         sel = (parent[n_done:] >= start) & (parent[n_done:] < start + count)
-        n_next = int(sel.sum()) if not isinstance(sel, torch.Tensor) else int(sel.sum().item())
+        n_next = int(sel.sum())
+        sizes.append(n_next)
+        start, count = start + count, n_next
+        n_done += n_next
+    return sizes
+
+
+def _monomials(x, parent, last, blocks=None):
+    """Evaluate the dictionary ``z(x)`` of :func:`monomial_exponents`, batched.
+
+    ``blocks`` are the :func:`_degree_blocks` of ``parent`` (computed when None);
+    passing them keeps the evaluation free of device-to-host reads.
+    """
+    if blocks is None:
+        blocks = _degree_blocks(parent, x.shape[1])
+    z = x
+    n_done = 0
+    for n_next in blocks:
         p = parent[n_done : n_done + n_next]
         v = last[n_done : n_done + n_next]
-        block = z[:, p] * x[:, v]
-        start, count = z.shape[1], n_next
-        z = torch.cat((z, block), dim=1)
+        z = torch.cat((z, z[:, p] * x[:, v]), dim=1)
         n_done += n_next
     return z
 
@@ -112,7 +126,7 @@ def _level_gram(P, K, L):
     return T.T @ D @ T
 
 
-def _validation_states(system, parent, last, radius, dim, n, gen, dtype):
+def _validation_states(system, parent, last, blocks, radius, dim, n, gen, dtype):
     """``z`` and ``dz/dt`` at ``n`` states: 80 % uniform in the ball, 20 % near 0."""
     n_uniform = max(1, int(round((1.0 - _NEAR_SHARE) * n)))
     d = torch.randn(n, dim, generator=gen, dtype=dtype)
@@ -123,7 +137,8 @@ def _validation_states(system, parent, last, radius, dim, n, gen, dtype):
     X = d * r
     with torch.no_grad():
         fx = system(X)
-    z, w = torch.func.jvp(lambda y: _monomials(y, parent, last), (X,), (fx.detach(),))
+    z, w = torch.func.jvp(lambda y: _monomials(y, parent, last, blocks), (X,),
+                          (fx.detach(),))
     return z.detach(), w.detach(), n_uniform
 
 
@@ -382,7 +397,9 @@ class DictGramLyapunov(BaseEstimator):
             )
         # z(x) and its derivative along the flow, dz/dx f(x), once for all steps:
         # V = z^T Q z and Vdot = 2 z^T Q (dz/dx f).
-        z, w = torch.func.jvp(lambda y: _monomials(y, parent_t, last_t), (X,), (fx.detach(),))
+        blocks = _degree_blocks(parent, dim)
+        z, w = torch.func.jvp(lambda y: _monomials(y, parent_t, last_t, blocks), (X,),
+                              (fx.detach(),))
         z, w = z.detach(), w.detach()
 
         loss_curve = []
@@ -404,7 +421,7 @@ class DictGramLyapunov(BaseEstimator):
             # validated level (min V over validation states with Vdot >= 0) encloses
             # the most uniform validation states, so a thin violation region that
             # the training states missed does not go unnoticed.
-            zv, wv, n_val = _validation_states(system, parent_t, last_t, radius, dim,
+            zv, wv, n_val = _validation_states(system, parent_t, last_t, blocks, radius, dim,
                                                _VALIDATION_FACTOR * self.n_samples, gen,
                                                dtype)
             every = max(1, self.n_iter // _N_SNAPSHOTS)
@@ -463,8 +480,14 @@ class DictGramLyapunov(BaseEstimator):
         self.loss_curve_ = loss_curve
         self.n_iter_ = n_done
         self._Q_cache = _TensorCache(Q)
-        self._tree = (parent, last)
+        self._set_tree(parent, last)
         return self
+
+    def _set_tree(self, parent, last):
+        # the index arrays on the evaluation's device, cached like Q_ (no upload per
+        # call), and the degree blocks on the host (no device read per call)
+        self._tree = (_TensorCache(parent, dtype=torch.int64),
+                      _TensorCache(last, dtype=torch.int64), _degree_blocks(parent, self.dim_))
 
     def __call__(self, x):
         """Evaluate ``V(x) = z(x)^T Q_ z(x)``.
@@ -486,11 +509,9 @@ class DictGramLyapunov(BaseEstimator):
         cache = getattr(self, "_Q_cache", None)
         if cache is None or cache.array.shape != self.Q_.shape:
             self._Q_cache = cache = _TensorCache(self.Q_)
-            self._tree = _monomial_tree(self.dim_, self.degree)[1:]
-        parent, last = self._tree
-        z = _monomials(
-            x, torch.as_tensor(parent, device=x.device), torch.as_tensor(last, device=x.device)
-        )
+            self._set_tree(*_monomial_tree(self.dim_, self.degree)[1:])
+        parent, last, blocks = self._tree
+        z = _monomials(x, parent.get(x), last.get(x), blocks)
         return ((z @ cache.get(x)) * z).sum(dim=-1)
 
     def hessian_at_origin(self):
