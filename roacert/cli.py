@@ -1,6 +1,6 @@
 """The ``roacert`` command line.
 
-Three commands:
+Four commands:
 
 ``roacert demo``
     Certifies the reversed Van der Pol oscillator with the quadratic candidate of
@@ -14,6 +14,12 @@ Three commands:
     out, keeps the spec certifier's own value (``--seed`` defaults to the spec
     certifier's ``random_state``, else 0). Progress lines are the command line's
     own: on unless ``--quiet``, whatever the spec certifier's ``verbose``.
+``roacert check RECORD SPEC``
+    Says whether the certificate record ``RECORD`` (a JSON file of ``certify`` or
+    ``ROACertifier.to_json``) is about the ``system`` and ``V`` of ``SPEC``, by their
+    fingerprints (:func:`roacert.check_certificate`), and prints its level. Exit
+    code 0 when they match and the level is positive, 1 when they match and no
+    level was certified, 2 when they do not match (or on an input error).
 ``roacert benchmark {vdp,scalability,coverage}``
     Runs ``benchmarks/vdp_tightness.py``, ``scalability.py`` or ``coverage.py`` of a
     source checkout; arguments after the name are passed to the script.
@@ -313,6 +319,20 @@ def _certify(args):
     return _finish(cert, args, record_path, fig_path)
 
 
+def _check(args):
+    from roacert import check_certificate, load_certificate
+
+    if not Path(args.record).is_file():
+        raise CLIError(f"RECORD {args.record!r} is not a file")
+    record = load_certificate(args.record)
+    ns = _load_spec(args.spec)
+    rho = check_certificate(record, ns["system"], ns["V"])
+    print(f"{args.record} is about the system and V of {args.spec} (fingerprints match)")
+    print(f"certified level rho = {rho:.6g} at confidence {record.get('confidence')}; "
+          f"confirmed by a fresh run: {'yes' if record.get('confirmed') else 'no'}")
+    return EXIT_CERTIFIED if rho > 0 else EXIT_NOT_CERTIFIED
+
+
 def _find_benchmarks():
     import roacert
 
@@ -379,7 +399,7 @@ def build_parser():
     Returns
     -------
     parser : argparse.ArgumentParser
-        Sub-commands ``demo``, ``certify`` and ``benchmark``.
+        Sub-commands ``demo``, ``certify``, ``check`` and ``benchmark``.
     """
     parser = argparse.ArgumentParser(
         prog="roacert",
@@ -400,6 +420,14 @@ def build_parser():
     _common(cert, out_help="folder for the record (and a figure in 2-D) (default .)")
     cert.add_argument("--no-figure", action="store_true", help="do not draw a 2-D figure")
     cert.set_defaults(func=_certify)
+
+    check = sub.add_parser("check", help="check that a certificate record is about the "
+                                         "system and V of a spec file")
+    check.add_argument("record", metavar="RECORD", help="certificate record (JSON file)")
+    check.add_argument("spec", metavar="SPEC", help="Python file defining `system` and `V`")
+    check.add_argument("--debug", action="store_true",
+                       help="print the traceback of an error")
+    check.set_defaults(func=_check)
 
     bench = sub.add_parser("benchmark", help="run a benchmark script of a source checkout")
     bench.add_argument("name", choices=sorted(BENCHMARKS))

@@ -340,3 +340,23 @@ def test_warm_start_help_is_complete(capsys):
     assert cli.main(["certify", "--help"]) == 0
     text = " ".join(capsys.readouterr().out.split())
     assert "from the previous level's states (ROACertifier(warm_start=True))" in text
+
+
+def test_check_says_whether_a_record_is_about_the_spec(tmp_path, capsys):
+    spec = _spec(tmp_path, SPEC_OK)
+    out = tmp_path / "out"
+    assert cli.main(["certify", spec, "--chains", "128", "--seed", "3", "--quiet",
+                     "--no-figure", "--out", str(out)]) == 0
+    record = str(out / "spec_certificate.json")
+    capsys.readouterr()
+    assert cli.main(["check", record, spec]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert "fingerprints match" in lines[0] and "rho = 2 at confidence 0.99" in lines[1]
+    # the same file with another system: the certificate is not about it
+    other = _spec(tmp_path, SPEC_OK.replace("-x - x**3", "-x - 0.5 * x**3"), "other.py")
+    assert cli.main(["check", record, other]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("roacert: error: ValueError: the record's system fingerprint")
+    assert err.count("\n") == 1
+    assert cli.main(["check", str(tmp_path / "missing.json"), spec]) == 2
+    assert "is not a file" in capsys.readouterr().err
