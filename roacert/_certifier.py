@@ -325,11 +325,13 @@ class ROACertifier(BaseEstimator):
     -----
     What is exact: a counterexample (a state with ``V <= rho`` and ``Vdot >= 0``,
     rechecked in float64) proves that the level is *not* a valid Lyapunov
-    sublevel set. So does, for every level, a non-negative limit of ``Vdot / V``
-    at the origin (``core_rate``, from the Jacobian of ``f`` and the Hessian of
-    ``V``, when that is positive definite), with a counterexample found near the
-    origin; a negative ``core_rate`` is a lower bound of the supremum, and each
-    level's bound is raised to it when the chains' bound lies below. What is
+    sublevel set. The limit of ``Vdot / V`` at the origin (``core_rate``, from the
+    Jacobian of ``f`` and the Hessian of ``V``, when that is positive definite and
+    true) is a lower bound of the supremum on every level: when it is positive
+    beyond rounding, a float64 counterexample along its direction rejects each
+    level without sampling; otherwise each level's bound is raised to it when the
+    chains' bound lies below (conservative: a chains' bound below an observed
+    value still leaves the level inconclusive). What is
     statistical: a certificate says that an upper confidence bound of the
     supremum of the monitored quantity, computed from independent chain
     results, is negative. Each chain contributes one value: its
@@ -581,13 +583,14 @@ class ROACertifier(BaseEstimator):
         sizes = self._look_sizes(sampler, region.dim, blocks, tail_proto)
         x_core = region.core_counterexample()
         if x_core is not None:
-            # Vdot / V tends to core_rate >= 0 at the origin: every level is refuted,
-            # here by an exact float64 counterexample near the origin, without sampling
+            # Vdot / V tends to core_rate > 0 at the origin: every level is refuted,
+            # here by a float64 counterexample along its direction, without sampling
             res = LevelResult(
                 status="rejected", upper_bound=np.nan, counterexample=x_core,
                 max_observed=region.monitored_at(x_core),
-                reason=(f"counterexample near the origin: the linearization's Vdot / V "
-                        f"tends to {region.core_rate:.6g} >= 0 there (every level fails)"),
+                reason=(f"counterexample along the linearization's top direction: Vdot / V "
+                        f"tends to {region.core_rate:.6g} > 0 at the origin (every level "
+                        "fails)"),
                 evidence={"core_rate": region.core_rate}, **common)
             res.time_s = time.perf_counter() - t0
             return res, np.empty((0, region.dim))
@@ -662,16 +665,18 @@ class ROACertifier(BaseEstimator):
         if not hasattr(tail, "upper_bound_"):
             raise TypeError(f"tail_estimator {type(tail).__name__} set no upper_bound_ in fit")
         # a tail estimator that tests a GEV model says so (relies_on_gev_, or by
-        # reporting gof_passed_); its fit must then report convergence and the test
-        relies_on_gev = bool(getattr(tail, "relies_on_gev_", hasattr(tail, "gof_passed_")))
+        # reporting gof_passed_ or converged_); its fit must then report both
+        relies_on_gev = bool(getattr(tail, "relies_on_gev_", hasattr(tail, "gof_passed_")
+                                     or hasattr(tail, "converged_")))
         missing = [a for a in ("converged_", "gof_passed_") if not hasattr(tail, a)]
         if relies_on_gev and missing:
             raise TypeError(
                 f"tail_estimator {type(tail).__name__} relies on a GEV model but set no "
                 f"{' or '.join(missing)} in fit: the certifier cannot check its fit")
 
-        def stat(name, default=np.nan):
-            return float(getattr(tail, name, default))
+        def stat(name):
+            value = getattr(tail, name, None)
+            return np.nan if value is None else float(value)
 
         stats = {
             "shape": stat("shape_"), "loc": stat("loc_"), "scale": stat("scale_"),
@@ -711,10 +716,18 @@ class ROACertifier(BaseEstimator):
         elif relies_on_gev and not tail.gof_passed_:
             status, reason = "inconclusive", (
                 f"goodness of fit rejected the GEV model (p = {stats['gof_pvalue']:.3g})")
-        elif bound < sample.max_observed:
+        elif stats["upper_bound_chains"] < sample.max_observed:
+            # judged on the chains' own bound: the floor at the limit at the origin
+            # is a lower bound of the supremum, never evidence for an upper one
             status, reason = "inconclusive", (
-                f"the upper bound {bound:.6g} lies below a value the sampler observed "
-                f"({sample.max_observed:.6g}): the tail model does not hold here")
+                f"the upper bound {stats['upper_bound_chains']:.6g} lies below a value the "
+                f"sampler observed ({sample.max_observed:.6g}): the tail model does not "
+                "hold here")
+        elif bound >= 0 and stats["core_floor"]:
+            status, reason = "inconclusive", (
+                f"the limit of Vdot / V at the origin, {bound:.4g}, is not negative: the "
+                "linearization does not prove a negative decay ratio near the origin (a "
+                "marginal linear part), so no level has a negative bound")
         elif bound >= 0:
             status, reason = "inconclusive", (
                 f"upper bound {bound:.4g} is not negative (no counterexample seen)")
@@ -762,7 +775,8 @@ class ROACertifier(BaseEstimator):
         seeded = bool(getattr(steps[0], "linearization_starts", 0))
         if H is not None and _positive_definite(H):
             values, vecs = linearization_directions(A, H, transform, return_values=True)
-            core = (float(values[0]), vecs[0]) if np.isfinite(values[0]) else None
+            core = ((float(values[0]), vecs[0], float(np.max(np.abs(values))))
+                    if np.all(np.isfinite(values)) else None)
             directions = vecs if seeded else None
         elif seeded:
             directions = linearization_directions(A, H, transform)

@@ -107,6 +107,11 @@ def resolve_dtype(dtype):
         raise ValueError(f"dtype must be 'float64' or 'float32', got {dtype!r}") from None
 
 
+# core_rate is "positive" for a refutation only above this share of the largest
+# magnitude of the pencil's eigenvalues (rounding of the eigensolver is ~1e-15 dim)
+CORE_RATE_RTOL = 1e-8
+
+
 def _hessian_at_origin(V, dim, device="cpu"):
     """Hessian of V at the origin (numpy, float64), or None if unavailable.
 
@@ -268,12 +273,15 @@ class Region:
     directions : ndarray of shape (k, dim), optional
         Whitened start directions for :meth:`seed_directions`; computed from the
         linearisation (:func:`linearization_directions`) on first use if None.
-    core : tuple (rate, direction) or None, default=None
+    core : tuple (rate, direction[, scale]) or None, default=None
         The limit of the monitored quantity at the origin and the whitened unit
         direction along which it is reached: the largest value and the first
         direction of ``linearization_directions(A, H, T, return_values=True)``
-        when ``H``, the Hessian of ``V`` at the origin, is positive definite.
-        Only the ``"sublevel"`` kind uses it: its supremum is at least ``rate``.
+        when ``H``, the Hessian of ``V`` at the origin, is positive definite (and
+        true: a wrong ``hessian_at_origin`` gives a wrong rate). ``scale`` is the
+        largest magnitude of those values (``|rate|`` when left out), the unit of
+        "positive beyond rounding" in :meth:`core_counterexample`. Only the
+        ``"sublevel"`` kind uses it: its supremum is at least ``rate``.
 
     Attributes
     ----------
@@ -314,13 +322,15 @@ class Region:
         self.n_non_star_rays = 0
         self._reference = None
         self._directions = None if directions is None else np.asarray(directions, dtype=float)
-        self.core_rate, self._core_direction = None, None
+        self.core_rate, self._core_direction, self._core_scale = None, None, 0.0
         if core is not None and kind == "sublevel" and np.isfinite(core[0]):
             direction = np.asarray(core[1], dtype=float).reshape(-1)
             if direction.shape != (self.dim,) or not np.all(np.isfinite(direction)):
                 raise ValueError(f"core direction must be a finite ({self.dim},) vector")
             self.core_rate = float(core[0])
             self._core_direction = direction / np.linalg.norm(direction)
+            scale = float(core[2]) if len(core) > 2 else abs(self.core_rate)
+            self._core_scale = scale if np.isfinite(scale) else abs(self.core_rate)
         self._seed_values = None
         self._T_inv = None
         self.path = "autograd"
@@ -895,19 +905,25 @@ class Region:
             "or a smaller level."
         )
 
-    def core_counterexample(self, max_halvings=60):
-        """An exact counterexample near the origin when ``core_rate >= 0``, or None.
+    def core_counterexample(self, max_halvings=30):
+        """A float64 counterexample along the core direction when ``core_rate > 0``.
 
-        Along the core direction ``Vdot / V`` tends to ``core_rate``: when that is
-        not negative, points ``t u`` with ``t`` halved from the level's crossing
-        towards 0, on both signs of the direction, are checked in float64 by
-        :meth:`verify_counterexample` (the first that verifies is returned).
+        Along the core direction ``Vdot / V`` tends to ``core_rate``. When that is
+        positive beyond rounding (``core_rate > CORE_RATE_RTOL * core_scale``,
+        ``core_scale`` the largest magnitude of the pencil's eigenvalues), points
+        ``t u`` with ``t`` halved from the level's crossing ``max_halvings`` times
+        (to a relative ``1e-9``), on both signs of the direction, are checked by
+        :meth:`verify_counterexample`; the first whose ``Vdot / V`` is also at least
+        half of ``core_rate`` (the linearization's effect, not a rounding of a
+        cancelling sum) is returned. A ``core_rate`` within rounding of 0 (a
+        marginal linear part) refutes nothing here: no level then has a negative
+        bound (the floor), which leaves it inconclusive.
 
         Returns
         -------
         x : ndarray of shape (dim,) or None
         """
-        if self.core_rate is None or self.core_rate < 0:
+        if self.core_rate is None or not self.core_rate > CORE_RATE_RTOL * self._core_scale:
             return None
         u = self._tensor(self._core_direction)[None]
         for sign in (1.0, -1.0):
@@ -917,9 +933,9 @@ class Region:
                 continue
             if not (math.isfinite(t) and t > 0):
                 continue
-            for k in range(max_halvings):
+            for k in range(max_halvings + 1):
                 x = self.verify_counterexample(sign * u[0] * (t * 0.5 ** k))
-                if x is not None:
+                if x is not None and self.monitored_at(x) >= 0.5 * self.core_rate:
                     return x
         return None
 

@@ -262,6 +262,16 @@ def test_a_tail_estimator_with_the_documented_minimum_works(vdp_quad):
     with pytest.raises(TypeError, match="converged_ or gof_passed_"):
         _cert(random_state=0, tail_estimator=ClaimsGEV()).certify_level(system, V, 1.0)
 
+    class ReportsConvergence(_BoundOnly):
+        def fit(self, maxima, dimension=None):
+            self.converged_ = False
+            return super().fit(maxima, dimension)
+
+    # and one that reports a fit's convergence is taken to rely on it
+    with pytest.raises(TypeError, match="set no gof_passed_"):
+        _cert(random_state=0, tail_estimator=ReportsConvergence()).certify_level(
+            system, V, 1.0)
+
 
 def test_step_tags_say_what_the_steps_are():
     from sklearn.utils import get_tags

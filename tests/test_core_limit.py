@@ -31,17 +31,38 @@ def test_linearization_values_are_the_pencil_eigenvalues():
 @pytest.mark.parametrize("rho", [0.1, 0.3, 1.0])
 def test_the_bound_is_never_below_the_limit_at_the_origin(rho):
     # The chains approach the origin only down to the core {V < 1e-6 rho} and from
-    # outside; before, their bound fell below the supremum (RATE, reached as x -> 0)
-    # in most of these runs, and at rho = 0.3 the level was not certified ("the
-    # bound lies below a value the sampler observed")
+    # outside; their bound fell below the supremum (RATE, reached as x -> 0) in most
+    # of these runs. The reported bound never does; a chains' bound below a value
+    # the sampler observed still leaves the level inconclusive (the floor is a lower
+    # bound of the supremum, no evidence for an upper one)
     for seed in range(2):
         cert = ROACertifier(sampler=LangevinSampler(n_chains=512), random_state=seed)
         res = cert.certify_level(DAMPED, QuadraticLyapunov(P), rho)
-        assert res.status == "certified", res.reason
         assert res.tail["core_rate"] == pytest.approx(RATE, rel=1e-12)
         assert res.upper_bound >= res.tail["core_rate"]
         assert res.upper_bound >= res.tail["upper_bound_chains"]
         assert res.tail["core_floor"] == (res.tail["upper_bound_chains"] < RATE)
+        below = res.tail["upper_bound_chains"] < res.max_observed
+        assert res.status == ("inconclusive" if below else "certified"), res.reason
+        if below:
+            assert "lies below a value the sampler observed" in res.reason
+
+
+def test_a_marginal_linear_part_has_no_negative_bound_and_no_false_refutation():
+    # A = [[-1, 2], [0, -1]] with V = |x|^2: x^T (A + A^T) x = -2 (x1 - x2)^2, so the
+    # limit of Vdot / V at the origin is 0 along x1 = x2, and Vdot = -2 (x1 - x2)^2 -
+    # 2 sum x^4 < 0 away from the origin. Vdot / V has supremum 0 on every level: no
+    # level has a negative bound; and the computed Vdot, a rounding of a cancelling
+    # sum near the origin, must not be taken for a counterexample
+    M = np.array([[-1.0, 2.0], [0.0, -1.0]])
+    system = ODESystem(lambda x: x @ torch.as_tensor(M.T, dtype=x.dtype) - x ** 3, dim=2,
+                       name="marginal")
+    res = ROACertifier(sampler=LangevinSampler(n_chains=256), random_state=0).certify_level(
+        system, QuadraticLyapunov(np.eye(2)), 1.0)
+    assert abs(res.tail["core_rate"]) <= 1e-12
+    assert res.status == "inconclusive" and res.counterexample is None
+    assert res.upper_bound >= 0 and "not negative" in res.reason
+    assert ("marginal linear part" in res.reason) == res.tail["core_floor"]
 
 
 def test_a_positive_limit_at_the_origin_refutes_every_level_exactly():
@@ -52,7 +73,8 @@ def test_a_positive_limit_at_the_origin_refutes_every_level_exactly():
                        - 2000.0 * x * (x ** 2).sum(1, keepdim=True), dim=2, name="hidden")
     V = QuadraticLyapunov(np.eye(2))
     res = ROACertifier(random_state=0).certify_level(system, V, 4.0)
-    assert res.status == "rejected" and res.reason.startswith("counterexample near the origin")
+    assert res.status == "rejected"
+    assert res.reason.startswith("counterexample along the linearization's top direction")
     x = torch.as_tensor(res.counterexample, dtype=torch.float64)[None]
     v, vdot = lie_derivative(system, V, x)
     assert 0 < float(v[0]) <= 4.0 and float(vdot[0]) >= 0

@@ -24,7 +24,11 @@ def test_linear_bound_is_valid_and_tight(n, region):
     cert = ROACertifier(region=region, random_state=0)
     res = cert.certify_level(case.system, case.V, rho)
     assert res.status == "certified", res.reason
-    assert res.upper_bound >= exact
+    # the chains' bound: on the sublevel set the reported one is never below the
+    # limit at the origin, which is this exact value, so it would pass by construction
+    chains = res.tail["upper_bound_chains"]
+    assert chains >= exact
+    assert res.upper_bound >= chains
     assert res.upper_bound <= exact + 0.05 * abs(exact)
     assert res.max_observed <= exact + 1e-9 * abs(exact)
     assert res.counterexample is None

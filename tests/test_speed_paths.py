@@ -270,7 +270,10 @@ def test_float32_certificate_is_valid_and_tight(kind):
     res = ROACertifier(sampler=LangevinSampler(dtype="float32"), region=kind,
                        random_state=0).certify_level(case.system, case.V, 1.2)
     assert res.status == "certified", res.reason
-    assert exact <= res.upper_bound <= exact + 0.05 * abs(exact)
+    # the chains' bound (the reported one is floored at the limit at the origin,
+    # which on the sublevel set of a linear system is this exact value)
+    assert exact <= res.tail["upper_bound_chains"] <= res.upper_bound
+    assert res.upper_bound <= exact + 0.05 * abs(exact)
     assert res.max_observed <= exact + 1e-12 * abs(exact)
 
 

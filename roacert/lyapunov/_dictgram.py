@@ -507,7 +507,8 @@ class DictGramLyapunov(BaseEstimator):
                 f"V expects states of shape (batch, {self.dim_}), got {tuple(x.shape)}."
             )
         cache = getattr(self, "_Q_cache", None)
-        if cache is None or cache.array.shape != self.Q_.shape:
+        if (cache is None or cache.array.shape != self.Q_.shape
+                or len(getattr(self, "_tree", ())) != 3):  # a pickle of an older version
             self._Q_cache = cache = _TensorCache(self.Q_)
             self._set_tree(*_monomial_tree(self.dim_, self.degree)[1:])
         parent, last, blocks = self._tree
