@@ -102,3 +102,23 @@ def test_certifier_records_evidence():
         assert key in res.evidence
     assert res.evidence["n_chains"] == 256
     assert sum(res.evidence["hits"]) <= 256
+
+
+
+
+def test_fitted_shape_warns_only_when_clearly_above_the_theory():
+    """E04 (_evidence.py:147, xi - 2/sqrt(k) -> xi + 2/sqrt(k)).
+
+    The warning is for a fitted shape above -2/(d+1) by more than 2/sqrt(k): the
+    theoretical shape itself, with k = 128 block maxima, must not warn; a shape
+    of 0 (0.67 above, 0.18 tolerance) must.
+    """
+    rng = np.random.default_rng(0)
+    lm = np.concatenate([np.full(900, -1.0), -2.0 - rng.random(124)])
+    sample = _sample(lm, values=lm - 1e-6 * rng.random(lm.size))
+    d = 2
+    theory = -2.0 / (d + 1)
+    ok = coverage_evidence(sample, d, fitted_shape=theory, n_blocks=128)
+    assert "GEV (block maxima)" not in ok["warning"], ok["warning"]
+    heavy = coverage_evidence(sample, d, fitted_shape=0.0, n_blocks=128)
+    assert "GEV (block maxima)" in heavy["warning"]

@@ -309,3 +309,40 @@ def test_a_certificate_is_applied_only_to_its_own_problem(fitted, tmp_path):
     record["candidate"] = {"repr": "?", "fingerprint": None, "error": "fingerprint failed"}
     with pytest.raises(ValueError, match="no fingerprint of its candidate"):
         check_certificate(record, system, V)
+
+
+def test_fingerprint_depends_on_the_shape_of_a_tensor():
+    """K02 (_record.py:141, the tensor's shape left out of the hash).
+
+    A (2, 3) and a (3, 2) weight with the same elements in memory order are
+    different systems; with equal fingerprints check_certificate would apply one's
+    certificate to the other.
+    """
+    w = torch.arange(6.0, dtype=torch.float64)
+    assert fingerprint(w.reshape(2, 3)) != fingerprint(w.reshape(3, 2))
+    assert fingerprint(w.reshape(2, 3)) != fingerprint(w)
+    assert fingerprint(w.reshape(2, 3)) == fingerprint(w.reshape(2, 3).clone())
+
+    class Net:
+        def __init__(self, W):
+            self.W = W
+
+    assert fingerprint(Net(w.reshape(2, 3))) != fingerprint(Net(w.reshape(3, 2)))
+
+
+def test_fingerprint_does_not_depend_on_dict_insertion_order():
+    """K03 (_record.py:156, dict keys hashed in insertion order).
+
+    The documented rule is an order that does not depend on the process; a dict
+    built by iterating over a set of strings has a per-process insertion order,
+    and an object whose attributes were set in another order is the same object.
+    """
+    assert fingerprint({"a": 1.0, "b": 2.0}) == fingerprint({"b": 2.0, "a": 1.0})
+
+    class Params:
+        pass
+
+    p, q = Params(), Params()
+    p.mu, p.k = 1.0, 2.0
+    q.k, q.mu = 2.0, 1.0
+    assert fingerprint(p) == fingerprint(q)

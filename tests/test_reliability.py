@@ -342,3 +342,21 @@ def test_a_state_where_vdot_is_exactly_zero_is_a_counterexample():
     sample = LangevinSampler(n_chains=64, n_steps=50, random_state=0).sample(
         Region(_DeadZone(), _square_norm, 2.0))
     assert sample.counterexample is not None and sample.n_steps_run == 0
+
+
+def test_a_tail_estimator_without_confidence_is_refused_before_any_level():
+    """C05 (_certifier.py:438, "confidence" dropped from the tail's required params).
+
+    The certifier sets the tail estimator's confidence at every level; a step
+    without that parameter must get the TypeError that names it, not a KeyError
+    from the first level.
+    """
+    class NoConfidence(GEVTailEstimator):
+        def get_params(self, deep=True):
+            params = super().get_params(deep)
+            params.pop("confidence")
+            return params
+
+    system = ODESystem(lambda x: -x, dim=2, name="decay")
+    with pytest.raises(TypeError, match="has no parameter 'confidence'"):
+        ROACertifier(tail_estimator=NoConfidence()).fit(system, QuadraticLyapunov(np.eye(2)))

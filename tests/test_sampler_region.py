@@ -10,6 +10,8 @@ from roacert._region import Region, preconditioner
 from roacert.exceptions import UnboundedLevelSetError
 from roacert.ground_truth import linear_quadratic_case, separable_cubic_case
 from roacert.lyapunov import QuadraticLyapunov
+from roacert.sampling import SampleResult
+from roacert.sampling._langevin import merge_samples
 from roacert.systems import LinearSystem, ODESystem
 
 
@@ -201,3 +203,109 @@ def test_interior_points_are_free():
     q, g, v, nrm = region.evaluate(y)
     assert v[0] < region.rho * (1 - 1e-7)
     np.testing.assert_array_equal(region.project(nrm.clone(), v, nrm).numpy(), nrm.numpy())
+
+
+
+
+def _chunk(values, max_observed, cex=None, dim=2):
+    values = np.asarray(values, dtype=float)
+    n = values.size
+    return SampleResult(
+        values=values, local_maxima=values.copy(), states=np.zeros((n, dim)),
+        max_observed=float(max_observed), argmax_state=np.full(dim, float(max_observed)),
+        counterexample=cex, n_steps_run=10, n_evaluations=10 * n,
+        diagnostics={"radius": 1.0, "q_scale": 1.0, "n_non_star_rays": 0,
+                     "path": "autograd", "max_observed_working": float(max_observed)})
+
+
+def test_merge_samples_reports_the_largest_max_observed():
+    """L05 (_langevin.py:781, argmax -> argmin over the chunks' max_observed).
+
+    The merged max_observed is what _decide compares the bound with (the
+    "bound lies below a value the sampler observed" refusal, the tie rule): it
+    must be the largest of the chunks', with that chunk's argmax_state.
+    """
+    chunks = [_chunk([-3.0, -2.5], -2.5), _chunk([-1.0, -0.7], -0.5), _chunk([-2.0], -2.0)]
+    merged = merge_samples(chunks)
+    assert merged.max_observed == -0.5
+    np.testing.assert_array_equal(merged.argmax_state, [-0.5, -0.5])
+    assert merged.max_observed >= merged.values.max()
+    np.testing.assert_array_equal(merged.values, [-3.0, -2.5, -1.0, -0.7, -2.0])
+
+
+def test_merge_samples_keeps_a_counterexample_of_any_chunk():
+    """L06 (_langevin.py:782, counterexample taken from the first chunk only).
+
+    sample() stops at the first chunk that finds a counterexample, and the looks
+    of a level merge their parts: a counterexample found by a later chunk or look
+    must survive the merge (else the level is "inconclusive", not "rejected", and
+    no longer caps the certified level).
+    """
+    x = np.array([0.3, -0.2])
+    merged = merge_samples([_chunk([-1.0], -1.0), _chunk([0.1], 0.1, cex=x)])
+    assert merged.counterexample is not None
+    np.testing.assert_array_equal(merged.counterexample, x)
+    # the first counterexample in chunk order when several chunks have one
+    y = np.array([0.1, 0.1])
+    merged = merge_samples([_chunk([-1.0], -1.0), _chunk([0.1], 0.1, cex=x),
+                            _chunk([0.2], 0.2, cex=y)])
+    np.testing.assert_array_equal(merged.counterexample, x)
+
+
+def test_chunked_sample_max_observed_is_the_largest_value_reported():
+    """L05, through LangevinSampler.sample with several chunks."""
+    A = np.array([[-1.0, 3.0, 0.0], [-3.0, -1.0, 0.5], [0.0, 0.0, -2.0]])
+    system = LinearSystem(A)
+    V = QuadraticLyapunov.from_linearization(system)
+    region = Region(system, V, 1.0, transform=preconditioner(V, 3))
+    res = LangevinSampler(n_chains=128, chunk_size=32, n_steps=20, n_polish_steps=0,
+                          linearization_starts=0.0, random_state=0).sample(region)
+    assert res.diagnostics["n_chunks"] == 4 and res.counterexample is None
+    assert res.max_observed >= res.values.max()
+    assert res.max_observed >= res.local_maxima.max()
+
+
+def test_dither_displacement_is_dither_times_the_radius():
+    """L07 (_langevin.py:726, the 1 / sqrt(dof) of the dither dropped).
+
+    dx/dt = M x, M = diag(m), V = |x|^2 (whitening T = I, a sphere): q(y) =
+    2 sum m_i y_i^2 / |y|^2 has its maximum 2 m_1 along e_1. A dither
+    z * dither * radius / sqrt(d), z ~ N(0, I), lowers q at a chain's best state
+    y (at e_1) by (dither radius)^2 / (d |y|^2) * sum_{i>1} (2 m_1 - 2 m_i) on
+    average (radial components do not change q). The mean of the chains'
+    (local_maxima - values) over that prediction was 0.96 (median of the per-chain
+    ratios 0.86); without the 1 / sqrt(d) the ratio is d = 16.
+    """
+    d = 16
+    m = -np.linspace(1.0, 2.5, d)
+    V = QuadraticLyapunov(np.eye(d))
+    region = Region(LinearSystem(np.diag(m)), V, 1.0, transform=preconditioner(V, d))
+    assert region.sphere
+    res = LangevinSampler(n_chains=256, random_state=0).sample(region)
+    assert res.local_maxima.max() == pytest.approx(2 * m[0], abs=1e-8)
+    r2 = (res.states ** 2).sum(axis=1)  # T = I: states are whitened points
+    lam = 2 * m
+    pred = (1e-3 * res.diagnostics["radius"]) ** 2 / d / r2 * np.sum(lam[0] - lam[1:])
+    ratio = np.mean(res.local_maxima - res.values) / np.mean(pred)
+    assert 0.5 < ratio < 2.0, ratio
+
+
+def test_sublevel_starts_are_uniform_in_the_ball():
+    """R12 (_region.py:787, the w ** (1 / dim) of the start radius dropped).
+
+    The suite kills that mutant only by chance (one chain of 64 off by 2e-9 in
+    test_fused_linear_quadratic_langevin_follows_the_general_loop). Directly: on a
+    sphere (V = |y|^2, rho = 1) the crossing is 1 along every ray, so the start
+    radius is max(w, 1e-3) ** (1 / d) with w uniform, and |y|^d is uniform on
+    [1e-3, 1]: a KS test of 4000 starts (p = 0.9 here) rejects w itself (p ~ 0).
+    """
+    from scipy import stats
+
+    d = 5
+    V = QuadraticLyapunov(np.eye(d))
+    region = Region(LinearSystem(-np.eye(d)), V, 1.0, transform=preconditioner(V, d))
+    assert region.sphere
+    y = region.starts(4000, torch.Generator().manual_seed(0))
+    r = torch.linalg.vector_norm(y, dim=1).numpy()
+    assert r.max() <= 1.0 + 1e-12
+    assert stats.kstest(r ** d, "uniform").pvalue > 1e-3

@@ -4,7 +4,11 @@ import numpy as np
 import pytest
 import torch
 
-from roacert.exceptions import NotLocallyStableError, NotPositiveDefiniteError
+from roacert.exceptions import (
+    NotAnEquilibriumError,
+    NotLocallyStableError,
+    NotPositiveDefiniteError,
+)
 from roacert.lyapunov import (
     DictGramLyapunov,
     PolynomialLyapunov,
@@ -13,6 +17,7 @@ from roacert.lyapunov import (
 )
 from roacert.lyapunov._exact2d import exact_level_2d
 from roacert.systems import LinearSystem, ODESystem, jacobian_at_origin
+from roacert.systems._checks import check_equilibrium, check_hurwitz
 
 
 def test_vdp_reference_values(vdp, vdp_reference):
@@ -122,3 +127,30 @@ def test_certifier_takes_eigenvalues_only_when_V_does_not_prove_stability(
                         confirm=False, random_state=0)
     cert.fit(system, QuadraticLyapunov(np.eye(2)))
     assert len(calls) == (0 if proved else 1)
+
+
+
+
+@pytest.mark.parametrize("A", [np.diag([0.0, -1.0]), np.array([[0.0, 1.0], [-1.0, 0.0]])])
+def test_check_hurwitz_refuses_an_eigenvalue_on_the_imaginary_axis(A):
+    """Y04 (_checks.py:183, worst.real >= 0 -> > 0).
+
+    A marginal linearization (an eigenvalue with real part exactly 0) is not
+    locally exponentially stable: it must be refused like an unstable one.
+    """
+    assert np.max(np.linalg.eigvals(A).real) == 0.0
+    with pytest.raises(NotLocallyStableError, match="not Hurwitz"):
+        check_hurwitz(A)
+
+
+def test_check_equilibrium_refuses_a_negative_offset():
+    """Y05 (_checks.py:91, max |f_i(0)| -> max f_i(0)).
+
+    f(0) = (-1e-3, 0) is not an equilibrium; the tolerance is on the magnitude.
+    """
+    system = ODESystem(lambda x: -x - torch.tensor([1e-3, 0.0], dtype=x.dtype), dim=2,
+                       name="offset")
+    with pytest.raises(NotAnEquilibriumError):
+        check_equilibrium(system)
+    with pytest.raises(NotAnEquilibriumError):
+        QuadraticLyapunov.from_linearization(system)
