@@ -43,6 +43,7 @@ from roacert.sampling._langevin import merge_samples
 from roacert.search import BisectionSearch
 from roacert.systems._checks import (
     EQUILIBRIUM_ATOL,
+    _definite_with_margin,
     check_hurwitz,
     jacobian_at_origin,
     lyapunov_proves_hurwitz,
@@ -219,7 +220,8 @@ class ROACertifier(BaseEstimator):
         Estimator with ``confidence`` and ``random_state`` parameters and
         ``fit(maxima, dimension=...)`` setting ``upper_bound_`` (the level is
         certified when it is negative). One that tests a GEV model sets
-        ``relies_on_gev_ = True`` (or reports ``gof_passed_``) and must then set
+        ``relies_on_gev_ = True`` (or reports ``gof_passed_`` or ``converged_``)
+        and must then set
         ``converged_`` and ``gof_passed_``, which the certifier checks;
         ``shape_``, ``loc_``, ``scale_``, ``endpoint_``, ``gof_pvalue_`` and the
         other diagnostics of :class:`~roacert.GEVTailEstimator` are reported when
@@ -773,7 +775,8 @@ class ROACertifier(BaseEstimator):
         # approach the origin only down to the core, and from outside)
         core, directions = None, None
         seeded = bool(getattr(steps[0], "linearization_starts", 0))
-        if H is not None and _positive_definite(H):
+        if H is not None and np.all(np.isfinite(H)) and _definite_with_margin(
+                0.5 * (H + H.T), 0.0):
             values, vecs = linearization_directions(A, H, transform, return_values=True)
             core = ((float(values[0]), vecs[0], float(np.max(np.abs(values))))
                     if np.all(np.isfinite(values)) else None)
@@ -1168,18 +1171,6 @@ class _DimOnly:
 
 def _dtype_of(sampler):
     return resolve_dtype(getattr(sampler, "dtype", "float64"))
-
-
-def _positive_definite(H):
-    """Whether the symmetric part of ``H`` is positive definite (a Cholesky test)."""
-    H = np.asarray(H, dtype=float)
-    if not np.all(np.isfinite(H)):
-        return False
-    try:
-        np.linalg.cholesky(0.5 * (H + H.T))
-    except np.linalg.LinAlgError:
-        return False
-    return True
 
 
 def _k_order(tail):
