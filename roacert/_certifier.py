@@ -964,6 +964,17 @@ class ROACertifier(BaseEstimator):
             True where ``x`` lies in the star-shaped component of
             ``{V <= certified_rho_}`` that was certified.
         """
+        return self._radial_ratio(X) <= 1.0
+
+    def _radial_ratio(self, X):
+        """``|x| / s(x / |x|)`` in the candidate's coordinates: at most 1 inside the set.
+
+        ``s(u)`` is the distance along the ray ``u`` to the first ``V = rho``, so the
+        ratio is 0 at the origin and 1 on the boundary of the certified star-shaped
+        component; ``inf`` everywhere when nothing is certified. It is
+        continuous where the boundary is, which :func:`roacert.plotting.
+        plot_certified_region` uses to draw it smooth.
+        """
         check_is_fitted(self, "certified_rho_")
         X = np.asarray(X, dtype=float)
         if X.ndim != 2 or X.shape[1] != self.n_features_in_:
@@ -972,20 +983,21 @@ class ROACertifier(BaseEstimator):
         if not np.all(np.isfinite(X)):
             row = int(np.nonzero(~np.isfinite(X).all(axis=1))[0][0])
             raise ValueError(f"X must be finite; row {row} is {X[row].tolist()}")
-        if self.certified_rho_ <= 0:
-            return np.zeros(X.shape[0], dtype=bool)
         dtype = _dtype_of(self.sampler_)
+        y = torch.as_tensor(X, dtype=dtype)
+        r = torch.linalg.vector_norm(y, dim=1)
+        if self.certified_rho_ <= 0:  # nothing certified, the origin neither
+            return np.full(X.shape[0], np.inf)
+        nz = r > 0
+        ratio = torch.where(nz, torch.inf, 0.0).to(torch.float64)
+        if not torch.any(nz):
+            return ratio.numpy()
         region = Region(_DimOnly(self.n_features_in_), self._V, self.certified_rho_,
                         dtype=dtype, device=_device_of(self.sampler_))
-        y = torch.as_tensor(X, dtype=dtype, device=region.device)
-        r = torch.linalg.vector_norm(y, dim=1)
-        inside = r == 0
-        nz = ~inside
-        if torch.any(nz):
-            u = y[nz] / r[nz, None]
-            s = region.radial_crossing(u)
-            inside[nz] = r[nz] <= s
-        return inside.cpu().numpy()
+        y, r = y.to(region.device), r.to(region.device)
+        u = y[nz] / r[nz, None]
+        ratio[nz.cpu()] = (r[nz] / region.radial_crossing(u)).cpu().to(torch.float64)
+        return ratio.numpy()
 
     def score(self, X, y=None):
         """Monte-Carlo share of the true region of attraction certified (greater is better).

@@ -247,10 +247,14 @@ def plot_certified_region(certifier, ax=None, *, dims=(0, 1), origin=None, xlim=
     pts = np.repeat(base[None, :], X.size, axis=0)
     pts[:, i] = X.ravel()
     pts[:, j] = Y.ravel()
-    inside = certifier.predict(pts).reshape(X.shape).astype(float)
-    if inside.any():
-        ax.contourf(X, Y, inside, levels=[0.5, 1.5], colors=[color], alpha=0.3)
-        ax.contour(X, Y, inside, levels=[0.5], colors=[color], linewidths=1.5)
+    # the ratio |x| / s(x / |x|) is at most 1 exactly where ``predict`` is True, and
+    # continuous across the boundary: its contour at 1 is smooth where a contour of
+    # the 0/1 membership would be a staircase of grid cells
+    ratio = certifier._radial_ratio(pts).reshape(X.shape)
+    if (ratio <= 1).any():
+        field = np.minimum(ratio, 2.0)
+        ax.contourf(X, Y, field, levels=[-np.inf, 1.0], colors=[color], alpha=0.3)
+        ax.contour(X, Y, field, levels=[1.0], colors=[color], linewidths=1.5)
     ax.fill([], [], color=color, alpha=0.3,
             label=label if label is not None else f"certified $V \\leq {rho:.4g}$")
     if true_roa is not None:
@@ -780,7 +784,7 @@ def _tail_summary(x, est):
 
 
 # ----------------------------------------------------------------------------- search
-def plot_bisection(history, ax=None, *, annotate=True):
+def plot_bisection(history, ax=None, *, annotate=True, zoom="auto"):
     """Levels tried by the search: observed maxima and bounds, coloured by status.
 
     Parameters
@@ -792,11 +796,16 @@ def plot_bisection(history, ax=None, *, annotate=True):
         Axes to draw on; a new figure when ``None``.
     annotate : bool, default=True
         Number the levels in the order they were tried.
+    zoom : {"auto"} or bool, default="auto"
+        Add an inset (lower right) that magnifies the levels the bisection tried
+        last, around the boundary between certified and refuted levels. With
+        ``"auto"``, only when those levels crowd: they span less than a tenth of
+        the levels' range in both ``rho`` and the monitored quantity.
 
     Returns
     -------
     ax : matplotlib.axes.Axes
-        The axes drawn on.
+        The axes drawn on (the inset, if any, is in ``ax.child_axes``).
 
     Notes
     -----
@@ -805,8 +814,6 @@ def plot_bisection(history, ax=None, *, annotate=True):
     zero). Infinite bounds are drawn as hollow triangles at the top edge; levels of
     the confirmation stage have a black edge.
     """
-    import matplotlib.transforms as mtransforms
-
     certified_rho = None
     if hasattr(history, "get_params"):  # an estimator: it must be fitted
         from sklearn.utils.validation import check_is_fitted
@@ -818,7 +825,86 @@ def plot_bisection(history, ax=None, *, annotate=True):
     for col in ("rho", "status", "upper_bound", "max_observed"):
         if col not in getattr(history, "columns", ()):
             raise ValueError(f"history must be ROACertifier.history_ (missing column {col!r})")
+    if not (zoom == "auto" or isinstance(zoom, bool)):
+        raise ValueError(f"zoom must be 'auto', True or False, got {zoom!r}")
     ax = _axes(ax, figsize=(6, 4))
+    _draw_levels(ax, history, certified_rho, annotate)
+    vals = np.abs(history["max_observed"].to_numpy(dtype=float))
+    vals = vals[np.isfinite(vals) & (vals > 0)]
+    if vals.size and vals.max() > 100 * np.median(vals):
+        # values span decades (counterexamples far above zero): symmetric log axis
+        ax.set_yscale("symlog", linthresh=float(np.median(vals)))
+    ax.set_xlabel(r"level $\rho$")
+    ax.set_ylabel("monitored quantity")
+    ax.legend(fontsize=7, loc="upper left")
+    window = _zoom_window(history, zoom)
+    if window is not None:
+        inset = ax.inset_axes(_emptiest_corner(ax, history))
+        _draw_levels(inset, history, certified_rho, annotate)
+        inset.set_xlim(*window[0])
+        inset.set_ylim(*window[1])
+        inset.tick_params(labelsize=6)
+        inset.set_title("last levels", fontsize=7)
+        ax.indicate_inset_zoom(inset, edgecolor="0.5")
+    return ax
+
+
+def _emptiest_corner(ax, history):
+    """Bounds of an inset in the corner of ``ax`` that hides the fewest levels.
+
+    The corners are tried lower right, upper right, lower left (the legend holds
+    the upper left); a margin left of and below each one keeps the inset's tick
+    labels off the points too.
+    """
+    ax.autoscale_view()
+    pts = np.column_stack([
+        np.tile(history["rho"].to_numpy(dtype=float), 2),
+        np.concatenate([history["max_observed"].to_numpy(dtype=float),
+                        history["upper_bound"].to_numpy(dtype=float)])])
+    pts = pts[np.isfinite(pts).all(axis=1)]
+    frac = (ax.transScale + ax.transLimits).transform(pts) if pts.size else pts
+    corners = ([0.6, 0.07, 0.37, 0.4], [0.6, 0.52, 0.37, 0.4], [0.12, 0.07, 0.37, 0.4])
+
+    def hidden(c):
+        x0, y0, w, h = c
+        return int(np.sum((frac[:, 0] > x0 - 0.09) & (frac[:, 0] < x0 + w)
+                          & (frac[:, 1] > y0 - 0.07) & (frac[:, 1] < y0 + h)))
+
+    return min(corners, key=hidden)
+
+
+def _zoom_window(history, zoom):
+    """``((x0, x1), (y0, y1))`` around the last half of the levels tried, or None."""
+    if zoom is False or len(history) < 4:
+        return None
+    rho = history["rho"].to_numpy(dtype=float)
+    y = np.concatenate([history["max_observed"].to_numpy(dtype=float),
+                        history["upper_bound"].to_numpy(dtype=float)])
+    last = slice(len(history) // 2, None)
+    y_last = np.concatenate([history["max_observed"].to_numpy(dtype=float)[last],
+                             history["upper_bound"].to_numpy(dtype=float)[last], [0.0]])
+    y, y_last = y[np.isfinite(y)], y_last[np.isfinite(y_last)]
+    x_last = rho[last]
+    spans = [np.ptp(rho), np.ptp(y) if y.size else 0.0]
+    spans_last = [np.ptp(x_last), np.ptp(y_last)]
+    if zoom == "auto" and not all(
+            s_last < 0.1 * s for s_last, s in zip(spans_last, spans, strict=True)):
+        return None
+    if min(spans) <= 0:
+        return None
+
+    def pad(lo, hi, span):
+        d = max(hi - lo, 1e-3 * span) * 0.15
+        return lo - d, hi + d
+
+    return (pad(x_last.min(), x_last.max(), spans[0]),
+            pad(y_last.min(), y_last.max(), spans[1]))
+
+
+def _draw_levels(ax, history, certified_rho, annotate):
+    """The scatter of :func:`plot_bisection` on ``ax``."""
+    import matplotlib.transforms as mtransforms
+
     top = mtransforms.blended_transform_factory(ax.transData, ax.transAxes)
     confirm = (history["stage"] == "confirm").to_numpy() if "stage" in history else None
     for status, color in _STATUS_COLORS.items():
@@ -849,13 +935,4 @@ def plot_bisection(history, ax=None, *, annotate=True):
         for k, (r, m) in enumerate(pairs, start=1):
             if np.isfinite(m):
                 ax.annotate(str(k), (r, m), textcoords="offset points", xytext=(3, 3),
-                            fontsize=6, color="0.3")
-    vals = np.abs(history["max_observed"].to_numpy(dtype=float))
-    vals = vals[np.isfinite(vals) & (vals > 0)]
-    if vals.size and vals.max() > 100 * np.median(vals):
-        # values span decades (counterexamples far above zero): symmetric log axis
-        ax.set_yscale("symlog", linthresh=float(np.median(vals)))
-    ax.set_xlabel(r"level $\rho$")
-    ax.set_ylabel("monitored quantity")
-    ax.legend(fontsize=7)
-    return ax
+                            fontsize=6, color="0.3", annotation_clip=True)

@@ -8,6 +8,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 import pytest  # noqa: E402
+import torch  # noqa: E402
 from matplotlib.axes import Axes  # noqa: E402
 
 from roacert import (  # noqa: E402
@@ -99,6 +100,49 @@ def test_certified_region_2d(vdp_cert, vdp):
     assert "true ROA boundary" in labels
     # the shaded set is what predict() accepts: the origin is in it, a far point is not
     assert cert.predict([[0.0, 0.0]])[0] and not cert.predict([[2.9, 2.9]])[0]
+
+
+def _boundary_vertices(ax):
+    """Vertices of the one unfilled contour set drawn (the certified set's boundary)."""
+    from matplotlib.contour import ContourSet
+
+    sets = [c for c in ax.collections if isinstance(c, ContourSet) and not c.filled]
+    assert len(sets) == 1
+    return np.concatenate([p.vertices for p in sets[0].get_paths()])
+
+
+def test_certified_region_boundary_is_the_level_set_not_a_staircase(vdp_cert):
+    cert, V = vdp_cert
+    n_grid = 40
+    ax = plotting.plot_certified_region(cert, n_grid=n_grid, xlim=(-3, 3), ylim=(-3, 3))
+    xy = _boundary_vertices(ax)
+    v = V(torch.as_tensor(xy, dtype=torch.float64)).detach().numpy()
+    # V is quadratic, so the radial ratio sqrt(V / rho) is linear along each ray and
+    # the interpolated contour lies on V = rho to second order in the grid step h =
+    # 6 / 39; a contour of the 0/1 membership would sit half a cell (h / 2 = 0.077)
+    # off it, i.e. |V / rho - 1| of order 2 h / |x| ~ 0.1 at |x| ~ 1.5
+    assert np.max(np.abs(v / cert.certified_rho_ - 1.0)) < 0.01
+
+
+def test_radial_ratio_is_predict(vdp_cert):
+    cert, V = vdp_cert
+    X = np.random.default_rng(0).uniform(-3, 3, size=(500, 2))
+    ratio = cert._radial_ratio(np.vstack([X, [[0.0, 0.0]]]))
+    assert ratio[-1] == 0.0
+    np.testing.assert_array_equal(ratio[:-1] <= 1, cert.predict(X))
+    # V quadratic: |x| / s(x / |x|) = sqrt(V(x) / rho)
+    v = V(torch.as_tensor(X, dtype=torch.float64)).detach().numpy()
+    np.testing.assert_allclose(ratio[:-1], np.sqrt(v / cert.certified_rho_), rtol=1e-9)
+
+
+def test_nothing_certified_predicts_nothing(vdp_cert):
+    from sklearn.base import clone
+
+    cert = clone(vdp_cert[0])
+    cert.__dict__.update({k: v for k, v in vdp_cert[0].__dict__.items() if k.endswith("_")})
+    cert.certified_rho_ = 0.0
+    assert np.all(np.isinf(cert._radial_ratio([[0.0, 0.0], [0.1, 0.0]])))
+    assert not cert.predict([[0.0, 0.0]]).any()
 
 
 def test_certified_region_slice_of_higher_dimension(cubic_cert):
@@ -254,6 +298,32 @@ def test_bisection_from_certifier(vdp_cert):
     assert any(lab.startswith("certified rho") for lab in labels)
     assert "certified: max observed" in labels
     assert len(ax.texts) == len(cert.history_)  # one number per level tried
+
+
+def test_bisection_zoom_inset_magnifies_the_last_levels():
+    # the crowded end of a bisection: levels halving toward 2.3
+    rho = [1.0, 2.0, 4.0, 3.0, 2.5, 2.25, 2.375, 2.3125, 2.28125, 2.296875]
+    exact = 2.3
+    hist = pd.DataFrame({"rho": rho, "stage": ["lower"] + ["upper"] * 2 + ["bisect"] * 7,
+                         "status": ["certified" if r < exact else "rejected" for r in rho],
+                         "max_observed": [0.3 * (r - exact) for r in rho]})
+    hist["upper_bound"] = np.where(hist["status"] == "certified",
+                                   hist["max_observed"] + 1e-3, np.nan)
+    ax = plotting.plot_bisection(hist)
+    (inset,) = ax.child_axes
+    x0, x1 = inset.get_xlim()
+    last = np.array(rho[5:])
+    assert x0 < last.min() and last.max() < x1
+    assert x1 - x0 < 0.2 * (max(rho) - min(rho))
+    y0, y1 = inset.get_ylim()
+    assert y0 < 0 < y1  # the zero line, which decides, is in view
+    assert not plotting.plot_bisection(hist, zoom=False).child_axes
+    # levels spread evenly do not crowd: no inset unless asked for
+    even = hist.assign(rho=np.arange(1.0, 11.0), max_observed=np.linspace(-1, 1, 10))
+    assert not plotting.plot_bisection(even).child_axes
+    assert plotting.plot_bisection(even, zoom=True).child_axes
+    with pytest.raises(ValueError, match="zoom"):
+        plotting.plot_bisection(hist, zoom="yes")
 
 
 def test_bisection_of_an_unfitted_certifier_says_so():
