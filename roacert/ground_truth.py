@@ -97,7 +97,13 @@ class LinearQuadraticCase:
         -------
         value : float
         """
+        _check_region(region)
         return self.ratio_max if region == "sublevel" else rho * self.ratio_max
+
+
+def _check_region(region):
+    if region not in ("sublevel", "boundary"):
+        raise ValueError(f"region must be 'sublevel' or 'boundary', got {region!r}")
 
 
 def linear_quadratic_case(n, random_state=None):
@@ -169,6 +175,7 @@ class SeparableCubicCase:
         value : float
             Negative exactly when ``rho < rho_star``.
         """
+        _check_region(region)
         a, b = self.system.a, self.system.b
         if region == "sublevel":
             return float(2.0 * np.max(b * rho - a))

@@ -141,3 +141,50 @@ def test_alternation_init_degree_is_checked(vdp, vdp_reference):
     V6 = vdp_reference["candidates"][0]["V_terms"]
     with pytest.raises(ValueError, match="degree"):
         SOSRegionOfAttraction(degree=4, init=V6).fit(vdp)
+
+
+# ------------------------------------------------- inputs the polynomial forms refuse
+def test_a_constant_term_is_no_equilibrium_and_is_refused():
+    from roacert.exceptions import NotAnEquilibriumError
+
+    # Van der Pol shifted by f(0) = (0.3, 0): Vdot changes sign arbitrarily close to
+    # the origin, yet the solver "certified" rho = 1.2 before this check
+    f = [{(0, 1): -1.0, (0, 0): 0.3}, {(1, 0): 1.0, (0, 1): -1.0, (2, 1): 1.0}]
+    with pytest.raises(NotAnEquilibriumError, match="component 0"):
+        vector_field_polynomial(f)
+    with pytest.raises(NotAnEquilibriumError):
+        sos_level(f, {(2, 0): 1.0, (0, 2): 1.0}, rho_max=10.0)
+    with pytest.raises(NotAnEquilibriumError):
+        SOSRegionOfAttraction(degree=4, n_iter=1, n_points=50, random_state=0).fit(f)
+    # an explicit zero constant is fine
+    f[0][(0, 0)] = 0.0
+    assert vector_field_polynomial(f)[0][(0, 0)] == 0.0
+
+
+def test_a_subclass_that_computes_something_else_is_refused():
+    class Saturated(LinearSystem):
+        def __call__(self, x):
+            return super().__call__(x) + x ** 3
+
+    # its parameters describe -x, its field is -x + x^3: the closed form would
+    # certify every level (rho_max = 100) where the exact one is 1
+    with pytest.raises(SystemShapeError, match="overrides LinearSystem.__call__"):
+        vector_field_polynomial(Saturated(-np.eye(2)))
+
+    class Squared(QuadraticLyapunov):
+        def __call__(self, x):
+            return super().__call__(x) ** 2
+
+    with pytest.raises(SystemShapeError, match="overrides QuadraticLyapunov.__call__"):
+        candidate_polynomial(Squared(np.eye(2)))
+    # a subclass that keeps the function is converted as its parent
+    class Named(VanDerPol):
+        label = "vdp"
+
+    assert vector_field_polynomial(Named()) == vector_field_polynomial(VanDerPol())
+
+
+def test_alternation_on_a_linear_system_says_why_it_cannot_run():
+    with pytest.raises(ValueError, match="linear.*rho_max"):
+        SOSRegionOfAttraction(degree=2, n_iter=1, n_points=50, random_state=0).fit(
+            LinearSystem([[-1.0, 0.5], [0.0, -2.0]]))

@@ -1,5 +1,7 @@
 """DictGramLyapunov: level objective (area under a decrease penalty) and the paper's hinge."""
 
+import pickle
+
 import numpy as np
 import pytest
 import torch
@@ -90,3 +92,17 @@ def test_evaluation_keeps_the_fingerprint_and_the_monomials():
     exps = _monomial_tree(3, 4)[0]
     ref = torch.stack([torch.prod(x ** torch.as_tensor(e), dim=1) for e in exps], dim=1)
     torch.testing.assert_close(z, ref, rtol=1e-12, atol=0)
+
+
+def test_gram_matrix_edits_reach_every_reader(vdp):
+    D = DictGramLyapunov(degree=2, n_iter=5, n_samples=256, random_state=0).fit(vdp)
+    x = torch.tensor([[0.3, -0.2]], dtype=torch.float64)
+    v0, h0 = float(D(x)), D.hessian_at_origin()
+    # an edit in place would leave V(x) on the cached copy: it is refused
+    with pytest.raises(ValueError, match="read-only"):
+        D.Q_ *= 2
+    # a new array, of the same shape, is what V, its Hessian and pickles use from now on
+    D.Q_ = D.Q_ * 2
+    assert float(D(x)) == pytest.approx(2 * v0)
+    np.testing.assert_allclose(D.hessian_at_origin(), 2 * h0)
+    assert float(pickle.loads(pickle.dumps(D))(x)) == pytest.approx(2 * v0)

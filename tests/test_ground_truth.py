@@ -5,7 +5,7 @@ import pytest
 import scipy.linalg
 
 from roacert import LangevinSampler, ROACertifier
-from roacert.ground_truth import linear_quadratic_case
+from roacert.ground_truth import linear_quadratic_case, separable_cubic_case
 from roacert.lyapunov import PolynomialLyapunov, QuadraticLyapunov
 
 RHO_QUAD = 2.304478  # exact largest level of the linearization quadratic (reference data)
@@ -117,3 +117,10 @@ def test_isotropic_system_with_constant_decay_ratio_certifies(region):
     res = ROACertifier(region=region, random_state=0).certify_level(system, V, 1.0)
     assert res.status == "certified", res.reason
     assert np.isclose(res.upper_bound, -2.0, rtol=1e-12)
+
+
+def test_exact_values_refuse_an_unknown_region():
+    with pytest.raises(ValueError, match="region"):
+        linear_quadratic_case(3, random_state=0).exact("Sublevel")
+    with pytest.raises(ValueError, match="region"):
+        separable_cubic_case(3, random_state=0).exact("nonsense", rho=2.0)

@@ -154,3 +154,24 @@ def test_check_equilibrium_refuses_a_negative_offset():
         check_equilibrium(system)
     with pytest.raises(NotAnEquilibriumError):
         QuadraticLyapunov.from_linearization(system)
+
+
+def test_polynomial_linear_terms_are_summed_per_variable_like_constants():
+    from roacert.exceptions import NotPositiveDefiniteError
+
+    # x1 - x1 + x1^2 + x2^2 = |x|^2: rows with the same exponent add up when V is
+    # evaluated, so they are checked summed
+    V = PolynomialLyapunov([[1, 0], [1, 0], [2, 0], [0, 2]], [1.0, -1.0, 1.0, 1.0])
+    x = torch.tensor([[0.3, -0.4]], dtype=torch.float64)
+    assert float(V(x)) == pytest.approx(0.25)
+    with pytest.raises(NotPositiveDefiniteError, match="linear"):
+        PolynomialLyapunov([[1, 0], [0, 1], [2, 0], [0, 2]], [1.0, -1.0, 1.0, 1.0])
+
+
+def test_exact_level_2d_refuses_non_finite_values():
+    from roacert.exceptions import NonFiniteValueError
+
+    # f overflows to inf beyond |x| ~ 2, where Vdot is NaN or inf: no decrease is read
+    system = ODESystem(lambda x: -x * torch.exp(x.pow(2).sum(1, keepdim=True) * 200), dim=2)
+    with pytest.raises(NonFiniteValueError, match="not finite"):
+        exact_level_2d(system, QuadraticLyapunov(np.eye(2)), r_max=3.0, n_r=50, n_theta=20)

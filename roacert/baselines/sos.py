@@ -35,7 +35,12 @@ from sklearn.base import BaseEstimator, _fit_context
 from sklearn.utils import check_random_state
 from sklearn.utils._param_validation import Interval, StrOptions
 
-from roacert.exceptions import NotLocallyStableError, RoacertError, SystemShapeError
+from roacert.exceptions import (
+    NotAnEquilibriumError,
+    NotLocallyStableError,
+    RoacertError,
+    SystemShapeError,
+)
 
 __all__ = [
     "vector_field_polynomial",
@@ -165,20 +170,36 @@ def vector_field_polynomial(system):
     Raises
     ------
     SystemShapeError
-        If the system is of another kind (SOS needs a polynomial vector field).
+        If the system is of another kind (SOS needs a polynomial vector field),
+        including a subclass of a known system that overrides ``__call__`` (its
+        stored parameters need not describe what it computes).
+    NotAnEquilibriumError
+        If a component has a non-zero constant term: the origin is then no
+        equilibrium, and no level of any candidate can be certified.
     """
     from roacert.systems import LinearSystem, SeparableCubic, VanDerPol
 
     if isinstance(system, (list, tuple)):
         f = [dict(c) for c in system]
         dim = len(f)
-        for comp in f:
+        for i, comp in enumerate(f):
             for e in comp:
                 if len(e) != dim:
                     raise SystemShapeError(
                         f"exponent {e!r} has length {len(e)}, expected dim = {dim}."
                     )
+            c0 = float(comp.get((0,) * dim, 0.0))
+            if c0 != 0.0:
+                raise NotAnEquilibriumError(
+                    f"component {i} of f has the constant term {c0:.6g}: f(0) != 0, so "
+                    "the origin is not an equilibrium. Shift the state to the equilibrium.")
         return f
+    for cls in (VanDerPol, LinearSystem, SeparableCubic):
+        if isinstance(system, cls) and type(system).__call__ is not cls.__call__:
+            raise SystemShapeError(
+                f"{type(system).__name__} overrides {cls.__name__}.__call__, so its "
+                "parameters need not describe its vector field; pass the field as a list "
+                "of {exponent tuple: coefficient} dicts, one per component.")
     if isinstance(system, VanDerPol):
         mu = system.mu
         return [{(0, 1): -1.0}, {(1, 0): 1.0, (0, 1): -mu, (2, 1): mu}]
@@ -223,6 +244,12 @@ def candidate_polynomial(V, dim=None):
     """
     from roacert.lyapunov import DictGramLyapunov, PolynomialLyapunov, QuadraticLyapunov
 
+    for cls in (QuadraticLyapunov, PolynomialLyapunov, DictGramLyapunov):
+        if isinstance(V, cls) and type(V).__call__ is not cls.__call__:
+            raise SystemShapeError(
+                f"{type(V).__name__} overrides {cls.__name__}.__call__, so its parameters "
+                "need not describe its values; pass V as an {exponent tuple: coefficient} "
+                "dict.")
     if isinstance(V, dict):
         out = {}
         for e, c in V.items():
@@ -706,11 +733,19 @@ class SOSRegionOfAttraction(BaseEstimator):
 
         Parameters
         ----------
-        system : VanDerPol, LinearSystem, SeparableCubic or list of dict
+        system : VanDerPol, SeparableCubic or list of dict
+            A polynomial system with a nonlinear term. A linear system's region of
+            attraction is the whole space, so the level program is unbounded:
+            check a candidate for it with :func:`sos_level` and ``rho_max``.
 
         Returns
         -------
         self : SOSRegionOfAttraction
+
+        Raises
+        ------
+        ValueError
+            If the system is linear.
         """
         from roacert.lyapunov import PolynomialLyapunov, QuadraticLyapunov
 
@@ -722,6 +757,12 @@ class SOSRegionOfAttraction(BaseEstimator):
         t0 = time.perf_counter()
         f = vector_field_polynomial(system)
         n = len(f)
+        if max(_pdeg(fi) for fi in f) <= 1:
+            raise ValueError(
+                "the system is linear: if it is stable, every level of every Lyapunov "
+                "candidate is certified, so the SOS level program is unbounded and there "
+                "is no region to enlarge. Use sos_level(system, V, rho_max=...) to check a "
+                "candidate up to a level.")
         A = _jacobian_at_origin(f)
         from scipy.linalg import solve_continuous_lyapunov
 

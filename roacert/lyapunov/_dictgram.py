@@ -236,7 +236,8 @@ class DictGramLyapunov(BaseEstimator):
     Attributes
     ----------
     Q_ : ndarray of shape (n_monomials, n_monomials)
-        Fitted Gram matrix (float64, symmetric positive definite).
+        Fitted Gram matrix (float64, symmetric positive definite), read-only: assign
+        a new array to change ``V``.
     exponents_ : ndarray of shape (n_monomials, dim)
         Exponents of the monomials in ``z``, see :func:`monomial_exponents`.
     dim_ : int
@@ -473,13 +474,15 @@ class DictGramLyapunov(BaseEstimator):
             with torch.no_grad():
                 Q = _gram(L, _JITTER, tau).to(torch.float64).cpu().numpy()
         Q = 0.5 * (Q + Q.T)
-        self.Q_ = Q
+        # Q_ is the cache's read-only array: an edit in place raises instead of
+        # leaving V(x) on the old Q while hessian_at_origin reads the new one
+        self._Q_cache = _TensorCache(Q)
+        self.Q_ = self._Q_cache.array
         self.exponents_ = exps
         self.dim_ = dim
         self.sample_radius_ = radius
         self.loss_curve_ = loss_curve
         self.n_iter_ = n_done
-        self._Q_cache = _TensorCache(Q)
         self._set_tree(parent, last)
         return self
 
@@ -507,9 +510,13 @@ class DictGramLyapunov(BaseEstimator):
                 f"V expects states of shape (batch, {self.dim_}), got {tuple(x.shape)}."
             )
         cache = getattr(self, "_Q_cache", None)
-        if (cache is None or cache.array.shape != self.Q_.shape
-                or len(getattr(self, "_tree", ())) != 3):  # a pickle of an older version
+        if cache is None or cache.array is not self.Q_:
+            # Q_ was assigned anew (or this is a pickle of an older version): it is
+            # the values V takes from now on, read-only like the fitted one
             self._Q_cache = cache = _TensorCache(self.Q_)
+            self.Q_ = cache.array
+            self._set_tree(*_monomial_tree(self.dim_, self.degree)[1:])
+        elif len(getattr(self, "_tree", ())) != 3:  # a pickle of an older version
             self._set_tree(*_monomial_tree(self.dim_, self.degree)[1:])
         parent, last, blocks = self._tree
         z = _monomials(x, parent.get(x), last.get(x), blocks)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from roacert.exceptions import SystemShapeError, UnboundedLevelSetError
+from roacert.exceptions import NonFiniteValueError, SystemShapeError, UnboundedLevelSetError
 from roacert.lyapunov._lie import lie_derivative
 
 __all__ = ["exact_level_2d"]
@@ -50,6 +50,8 @@ def exact_level_2d(system, V, r_max=4.0, n_r=2000, n_theta=2000, chunk=500_000):
     ------
     UnboundedLevelSetError
         If some ray leaves the grid before ``V`` reaches ``rho*``.
+    NonFiniteValueError
+        If ``V`` or ``Vdot`` is not finite somewhere on the grid.
 
     Notes
     -----
@@ -71,6 +73,12 @@ def exact_level_2d(system, V, r_max=4.0, n_r=2000, n_theta=2000, chunk=500_000):
         vb, vdb = lie_derivative(system, V, xb)
         v[start : start + chunk] = vb.detach().cpu().numpy()
         vdot[start : start + chunk] = vdb.detach().cpu().numpy()
+    finite = np.isfinite(v) & np.isfinite(vdot)
+    if not finite.all():
+        xb = X[np.flatnonzero(~finite)[0]]
+        raise NonFiniteValueError(
+            f"V or Vdot is not finite at x = {np.array2string(xb, precision=4)} on the "
+            f"grid: a NaN cannot be read as a decrease; lower r_max = {r_max}.")
     v = v.reshape(R.shape)
     vdot = vdot.reshape(R.shape)
 

@@ -78,7 +78,11 @@ class PolynomialLyapunov:
                 f"V(0) = {const:.6g} != 0: drop the constant term (a Lyapunov candidate "
                 "vanishes at the origin)."
             )
-        lin = c[deg == 1]
+        # rows with the same exponent add up (as when V is evaluated), so linear terms
+        # are tested per variable, like the constant term as a whole
+        lin_rows = deg == 1
+        lin = np.bincount(np.argmax(E[lin_rows], axis=1), weights=c[lin_rows],
+                          minlength=E.shape[1]) if lin_rows.any() else np.zeros(0)
         if np.any(lin != 0):
             raise NotPositiveDefiniteError(
                 "V has non-zero linear terms, so it is negative on one side of the origin "
