@@ -797,10 +797,12 @@ def plot_bisection(history, ax=None, *, annotate=True, zoom="auto"):
     annotate : bool, default=True
         Number the levels in the order they were tried.
     zoom : {"auto"} or bool, default="auto"
-        Add an inset (lower right) that magnifies the levels the bisection tried
-        last, around the boundary between certified and refuted levels. With
-        ``"auto"``, only when those levels crowd: they span less than a tenth of
-        the levels' range in both ``rho`` and the monitored quantity.
+        Add an inset that magnifies the search's final bracket: the largest
+        certified level, the smallest level above it that was not certified, and
+        the levels near them. With ``"auto"``, only when those levels crowd: at
+        least three of them span less than a tenth of the levels' range in both
+        ``rho`` and the monitored quantity. The inset goes in the corner that
+        hides the fewest levels; nothing is drawn without such a bracket.
 
     Returns
     -------
@@ -844,7 +846,7 @@ def plot_bisection(history, ax=None, *, annotate=True, zoom="auto"):
         inset.set_xlim(*window[0])
         inset.set_ylim(*window[1])
         inset.tick_params(labelsize=6)
-        inset.set_title("last levels", fontsize=7)
+        inset.set_title("final bracket", fontsize=7)
         ax.indicate_inset_zoom(inset, edgecolor="0.5")
     return ax
 
@@ -874,31 +876,36 @@ def _emptiest_corner(ax, history):
 
 
 def _zoom_window(history, zoom):
-    """``((x0, x1), (y0, y1))`` around the last half of the levels tried, or None."""
-    if zoom is False or len(history) < 4:
+    """``((x0, x1), (y0, y1))`` around the search's final bracket, or None.
+
+    The bracket is the largest certified level and the smallest level above it
+    that was not certified; the window spans 3.5 bracket widths below it and
+    one above, and the values of the levels inside it (and zero).
+    """
+    if zoom is False:
         return None
     rho = history["rho"].to_numpy(dtype=float)
-    y = np.concatenate([history["max_observed"].to_numpy(dtype=float),
-                        history["upper_bound"].to_numpy(dtype=float)])
-    last = slice(len(history) // 2, None)
-    y_last = np.concatenate([history["max_observed"].to_numpy(dtype=float)[last],
-                             history["upper_bound"].to_numpy(dtype=float)[last], [0.0]])
-    y, y_last = y[np.isfinite(y)], y_last[np.isfinite(y_last)]
-    x_last = rho[last]
-    spans = [np.ptp(rho), np.ptp(y) if y.size else 0.0]
-    spans_last = [np.ptp(x_last), np.ptp(y_last)]
-    if zoom == "auto" and not all(
-            s_last < 0.1 * s for s_last, s in zip(spans_last, spans, strict=True)):
+    ok = (history["status"] == "certified").to_numpy()
+    if not ok.any() or ok.all():
         return None
-    if min(spans) <= 0:
+    best = rho[ok].max()
+    above = rho[~ok & (rho > best)]
+    if not above.size:
         return None
-
-    def pad(lo, hi, span):
-        d = max(hi - lo, 1e-3 * span) * 0.15
-        return lo - d, hi + d
-
-    return (pad(x_last.min(), x_last.max(), spans[0]),
-            pad(y_last.min(), y_last.max(), spans[1]))
+    width = above.min() - best
+    x0, x1 = best - 3.5 * width, above.min() + width
+    inside = (rho >= x0) & (rho <= x1)
+    values = np.concatenate([history["max_observed"].to_numpy(dtype=float),
+                             history["upper_bound"].to_numpy(dtype=float)])
+    y_in = np.concatenate([values[np.tile(inside, 2)], [0.0]])
+    y_in, values = y_in[np.isfinite(y_in)], values[np.isfinite(values)]
+    span_x = np.ptp(rho)
+    span_y = np.ptp(np.concatenate([values, [0.0]]))
+    if zoom == "auto" and not (inside.sum() >= 3 and x1 - x0 < 0.1 * span_x
+                               and np.ptp(y_in) < 0.1 * span_y):
+        return None
+    pad = 0.15 * max(np.ptp(y_in), 1e-3 * span_y, np.finfo(float).tiny)
+    return (x0, x1), (y_in.min() - pad, y_in.max() + pad)
 
 
 def _draw_levels(ax, history, certified_rho, annotate):

@@ -300,7 +300,7 @@ def test_bisection_from_certifier(vdp_cert):
     assert len(ax.texts) == len(cert.history_)  # one number per level tried
 
 
-def test_bisection_zoom_inset_magnifies_the_last_levels():
+def test_bisection_zoom_inset_magnifies_the_final_bracket():
     # the crowded end of a bisection: levels halving toward 2.3
     rho = [1.0, 2.0, 4.0, 3.0, 2.5, 2.25, 2.375, 2.3125, 2.28125, 2.296875]
     exact = 2.3
@@ -312,16 +312,19 @@ def test_bisection_zoom_inset_magnifies_the_last_levels():
     ax = plotting.plot_bisection(hist)
     (inset,) = ax.child_axes
     x0, x1 = inset.get_xlim()
-    last = np.array(rho[5:])
-    assert x0 < last.min() and last.max() < x1
-    assert x1 - x0 < 0.2 * (max(rho) - min(rho))
+    # the final bracket (2.296875 certified, 2.3125 not) and the levels just below it
+    assert x0 < 2.25 and 2.3125 < x1
+    assert x1 - x0 < 0.1 * (max(rho) - min(rho))
     y0, y1 = inset.get_ylim()
     assert y0 < 0 < y1  # the zero line, which decides, is in view
     assert not plotting.plot_bisection(hist, zoom=False).child_axes
     # levels spread evenly do not crowd: no inset unless asked for
-    even = hist.assign(rho=np.arange(1.0, 11.0), max_observed=np.linspace(-1, 1, 10))
+    even = hist.assign(rho=np.arange(1.0, 11.0), max_observed=np.linspace(-1, 1, 10),
+                       status=["certified"] * 5 + ["rejected"] * 5)
     assert not plotting.plot_bisection(even).child_axes
     assert plotting.plot_bisection(even, zoom=True).child_axes
+    # without a bracket (nothing certified) there is nothing to magnify
+    assert not plotting.plot_bisection(hist.assign(status="rejected"), zoom=True).child_axes
     with pytest.raises(ValueError, match="zoom"):
         plotting.plot_bisection(hist, zoom="yes")
 
