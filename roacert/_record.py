@@ -32,8 +32,16 @@ from roacert.systems._base import _TensorCache
 __all__ = ["RECORD_FORMAT", "fingerprint", "load_certificate", "params_from_record",
            "params_to_record", "environment"]
 
-#: Version of the record layout; bumped when keys change meaning.
-RECORD_FORMAT = 1
+#: Version of the record layout; bumped when keys change meaning. Format 2: the
+#: fingerprints hash tensors' dtypes, the submodules of modules, the code of user
+#: classes and of wrapped functions, and leave out declared caches.
+RECORD_FORMAT = 2
+
+#: Top-level packages whose classes are identified by name: their code is the
+#: library's (versioned in the record's environment), not the user's.
+_LIBRARY_ROOTS = frozenset({"builtins", "abc", "collections", "functools", "typing",
+                            "numbers", "numpy", "scipy", "sklearn", "torch", "pandas",
+                            "roacert"})
 
 
 # ---------------------------------------------------------------------- values
@@ -137,9 +145,11 @@ def _update_hash(h, obj, depth=0, seen=None):
         h.update(str(obj).encode())
         return
     if isinstance(obj, torch.Tensor):
-        a = obj.detach().cpu().double().numpy()
-        h.update(str(a.shape).encode())
-        h.update(np.ascontiguousarray(a).tobytes())
+        t = obj.detach().cpu().contiguous()
+        h.update(str(tuple(t.shape)).encode() + str(t.dtype).encode())
+        if t.is_complex():
+            t = torch.view_as_real(t)
+        h.update(t.view(torch.uint8).numpy().tobytes() if t.numel() else b"")
         return
     if isinstance(obj, np.ndarray):
         a = np.ascontiguousarray(obj)
@@ -172,9 +182,13 @@ def _update_hash(h, obj, depth=0, seen=None):
     if isinstance(obj, torch.nn.Module):
         h.update(type(obj).__qualname__.encode())
         _update_hash(h, dict(obj.state_dict()), depth + 1, seen)
-        # submodules or functions stored beside the parameters
-        _update_hash(h, {k: v for k, v in vars(obj).items() if not k.startswith("_")},
-                     depth + 1, seen)
+        # every submodule's class, the code of user classes among them, and the
+        # plain attributes (Softplus's beta, a user module's gain) or functions
+        # stored beside the parameters
+        for name, module in obj.named_modules():
+            h.update(f"module {name}: {_class_name(module)}".encode())
+            _update_user_classes(h, module, depth, seen)
+            _update_hash(h, _instance_state(module, public=True), depth + 1, seen)
         return
     if inspect.isfunction(obj) or inspect.ismethod(obj):
         h.update(obj.__qualname__.encode())
@@ -192,6 +206,14 @@ def _update_hash(h, obj, depth=0, seen=None):
         else:
             _update_function(h, obj, depth, seen)
         return
+    if isinstance(obj, (staticmethod, classmethod)):
+        h.update(type(obj).__name__.encode())
+        _update_hash(h, obj.__func__, depth + 1, seen)
+        return
+    if isinstance(obj, property):
+        h.update(b"property")
+        _update_hash(h, [obj.fget, obj.fset, obj.fdel], depth + 1, seen)
+        return
     if isinstance(obj, functools.partial):
         h.update(b"functools.partial")
         _update_hash(h, [obj.func, obj.args, obj.keywords], depth + 1, seen)
@@ -199,16 +221,62 @@ def _update_hash(h, obj, depth=0, seen=None):
     if isinstance(obj, _TensorCache):  # its tensors are copies of the array
         _update_hash(h, obj.array, depth + 1, seen)
         return
-    h.update(f"{type(obj).__module__}.{type(obj).__qualname__}".encode())
+    h.update(_class_name(obj).encode())
     name = getattr(obj, "__qualname__", None)
     if callable(obj) and isinstance(name, str):  # a class, a ufunc, a C function
         h.update(f" {getattr(obj, '__module__', None)}.{name}".encode())
-    state = getattr(obj, "__dict__", None)
+    wrapped = getattr(obj, "__wrapped__", None)
+    if callable(wrapped) and not isinstance(obj, type):  # functools.lru_cache, wraps
+        h.update(b"wrapping")
+        _update_hash(h, wrapped, depth + 1, seen)
+    if not isinstance(obj, type):
+        _update_user_classes(h, obj, depth, seen)
+    state = _instance_state(obj)
     if state is not None:
-        _update_hash(h, {k: v for k, v in state.items() if not k.startswith("__")},
-                     depth + 1, seen)
+        _update_hash(h, state, depth + 1, seen)
     elif callable(obj):
         h.update(_stable_text(repr(obj)).encode())
+
+
+def _class_name(obj):
+    return f"{type(obj).__module__}.{type(obj).__qualname__}"
+
+
+def _instance_state(obj, public=False):
+    """``obj.__dict__`` without dunder entries, declared caches or (``public``) ``_`` names.
+
+    A class lists the attributes it fills lazily, whose values do not change what
+    it computes, in ``_fingerprint_exclude`` (``VanDerPol``'s cached limit cycle).
+    """
+    state = getattr(obj, "__dict__", None)
+    if state is None:
+        return None
+    if isinstance(obj, type):  # its attributes and methods, ``__call__`` included
+        return {k: v for k, v in state.items()
+                if not k.startswith("__") or inspect.isfunction(v)}
+    skip = set(getattr(type(obj), "_fingerprint_exclude", ()))
+    prefix = "_" if public else "__"
+    return {k: v for k, v in state.items() if not k.startswith(prefix) and k not in skip}
+
+
+def _update_user_classes(h, obj, depth, seen):
+    """Hash the classes of ``obj``'s type (and bases) defined outside the libraries.
+
+    Their methods are the user's code (a network's ``forward``, a system's
+    ``__call__``): each class is hashed as an object, so its functions are
+    hashed with their code and globals.
+    """
+    for cls in type(obj).__mro__:
+        root = (getattr(cls, "__module__", None) or "").split(".")[0]
+        if root in _LIBRARY_ROOTS:
+            continue
+        first = seen.get(id(cls))
+        if first is not None and first[1] <= depth:
+            h.update(b"<seen class>")
+            continue
+        seen[id(cls)] = (cls, depth)
+        h.update(b"class ")
+        _update_hash(h, cls, depth + 1, seen)
 
 
 def fingerprint(obj):
@@ -218,11 +286,16 @@ def fingerprint(obj):
     six levels of nesting (values nested deeper are left out):
 
     * numbers, strings, ``None``, torch dtypes and devices: their value;
-      numpy arrays and torch tensors: their shape and every element;
+      numpy arrays and torch tensors: their shape, dtype and every element
+      (its bytes: complex parts and integers beyond 2**53 included);
       lists, tuples, dicts and sets: their items (dict keys and set items in an
       order that does not depend on the process);
-    * a :class:`torch.nn.Module`: its class name, ``state_dict`` and public
-      attributes;
+    * a :class:`torch.nn.Module`: its class name, ``state_dict``, and each
+      submodule's class name and public attributes;
+    * an object whose class (or a base) is defined outside numpy, scipy,
+      scikit-learn, torch, pandas, roacert and the standard library: also that
+      class, as below, so the code of its methods (a ``forward``, a
+      ``__call__``) counts;
     * a plain Python function: its qualified name, byte code, the names its
       code looks up (globals and attribute names, so ``torch.sin`` and
       ``torch.cos`` differ), its constants, the code of the functions, lambdas
@@ -233,19 +306,22 @@ def fingerprint(obj):
       is hashed with its own code and globals; a function already hashed is
       not hashed again, so recursion terminates. A bound method: its function
       and the object it is bound to; a :func:`functools.partial`: its
-      function, arguments and keywords;
+      function, arguments and keywords; a wrapper with ``__wrapped__``
+      (:func:`functools.lru_cache`, :func:`functools.wraps`): also the function
+      it wraps;
     * a module: its name only (``np.sin`` is identified by the names ``np``
       -> ``numpy`` and ``sin``, not by numpy's code);
     * any other object: its class's name and the entries of its ``__dict__``
-      (a class: its qualified name and its class attributes); a callable
+      but the caches its class declares in ``_fingerprint_exclude`` (a class:
+      its qualified name and its class attributes, methods included); a callable
       without a ``__dict__`` (a C function) also by its ``repr``, memory
       addresses removed.
 
     The fingerprint is the same in every Python process for the same objects
     (no ``id`` or memory address enters it) and the same Python, numpy and
     torch versions (byte code changes between Python versions). It does *not*
-    cover: the code of classes' methods (an object is identified by its class's
-    name and its instance attributes), attributes of modules a function reads
+    cover: the code of the libraries' classes (identified by name, their
+    version is in the record's environment), attributes of modules a function reads
     (``params.mu`` after ``import params``), objects without a ``__dict__``
     beyond their class (C extension types, ``__slots__`` classes, random
     generators' states), the code of C extensions and of library modules,
@@ -404,6 +480,12 @@ def check_certificate(record, system, V):
         numpy or torch version: refit then (:meth:`ROACertifier.from_record`).
     """
     record = check_record(record) if isinstance(record, dict) else load_certificate(record)
+    if record.get("format", 0) < 2:
+        raise ValueError(
+            f"the record has format {record.get('format', 0)}: its fingerprints follow "
+            "older rules, which missed tensors' dtypes, submodules' classes and the code "
+            "of user classes, so they cannot be matched to this problem; refit "
+            "(ROACertifier.from_record(record).fit(system, V))")
     for key, obj in (("system", system), ("candidate", V)):
         entry = record.get(key)
         stored = entry.get("fingerprint") if isinstance(entry, dict) else None
@@ -437,18 +519,25 @@ def check_record(record):
     Raises
     ------
     ValueError
-        If it is not a roacert certificate record, its format is not a number, it
-        is newer than this roacert understands, or it has no ``params``.
+        If it is not a roacert certificate record, its format is not a number
+        >= 0, it is newer than this roacert understands, it has no ``params``, or
+        its ``certified_rho`` is not a finite number >= 0.
     """
     if not isinstance(record, dict) or record.get("kind") != "roacert.certificate":
         raise ValueError("not a roacert certificate record (missing kind='roacert.certificate')")
     fmt = record.get("format", 0)
-    if isinstance(fmt, bool) or not isinstance(fmt, (int, float)):
-        raise ValueError(f"record format must be a number, got {fmt!r}")
+    if isinstance(fmt, bool) or not isinstance(fmt, (int, float)) or not fmt >= 0 \
+            or not np.isfinite(fmt):
+        raise ValueError(f"record format must be a number >= 0, got {fmt!r}")
     if fmt > RECORD_FORMAT:
         raise ValueError(f"record format {fmt} is newer than this roacert "
                          f"understands ({RECORD_FORMAT}); upgrade roacert")
     if not isinstance(record.get("params"), dict):
         raise ValueError("the certificate record has no 'params' mapping: it cannot rebuild "
                          "the certifier")
+    rho = record.get("certified_rho")
+    if isinstance(rho, bool) or not isinstance(rho, (int, float)) or not np.isfinite(rho) \
+            or rho < 0:
+        raise ValueError(f"the record's certified_rho must be a finite number >= 0, got "
+                         f"{rho!r}")
     return record

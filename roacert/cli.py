@@ -43,11 +43,13 @@ from __future__ import annotations
 import argparse
 import contextlib
 import json
+import math
 import os
 import runpy
 import subprocess
 import sys
 import traceback
+from numbers import Real
 from pathlib import Path
 
 __all__ = ["main", "build_parser"]
@@ -216,7 +218,25 @@ def _summary_lines(cert, exact=None):
     return lines
 
 
-def _figure_2d(cert, V, path, title, roa_boundary=None):
+def _figure_2d(cert, V, path, title, roa_boundary=None, debug=False):
+    """Draw the figure; on any failure warn on stderr and return None.
+
+    The certificate and its record are already made: a figure that cannot be drawn
+    (the spec's ``V`` failing on the plot's grid, say) must not turn a certified
+    level into an error exit. What the drawing prints goes to stderr.
+    """
+    try:
+        with contextlib.redirect_stdout(sys.stderr):
+            return _draw_figure_2d(cert, path, title, roa_boundary)
+    except Exception as exc:
+        if debug:
+            traceback.print_exception(exc, file=sys.stderr)
+        print(f"roacert: warning: the figure could not be drawn ({_describe(exc)}); the "
+              "certificate and its record stand", file=sys.stderr)
+        return None
+
+
+def _draw_figure_2d(cert, path, title, roa_boundary):
     import matplotlib
 
     matplotlib.use("Agg")
@@ -225,19 +245,22 @@ def _figure_2d(cert, V, path, title, roa_boundary=None):
     from roacert.plotting import plot_bisection, plot_certified_region
 
     fig, (ax0, ax1) = plt.subplots(1, 2, figsize=(11, 5))
-    kw = {}
-    if roa_boundary is not None:
-        lo, hi = roa_boundary.min(axis=0), roa_boundary.max(axis=0)
-        pad = 0.15 * (hi - lo)
-        kw = {"xlim": (lo[0] - pad[0], hi[0] + pad[0]), "ylim": (lo[1] - pad[1], hi[1] + pad[1])}
-    plot_certified_region(cert, ax0, roa_boundary=roa_boundary, **kw)
-    ax0.legend(loc="lower right", fontsize=8)
-    ax0.set_title(title, fontsize=10)
-    plot_bisection(cert, ax1)
-    ax1.set_title("levels tried", fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    try:
+        kw = {}
+        if roa_boundary is not None:
+            lo, hi = roa_boundary.min(axis=0), roa_boundary.max(axis=0)
+            pad = 0.15 * (hi - lo)
+            kw = {"xlim": (lo[0] - pad[0], hi[0] + pad[0]),
+                  "ylim": (lo[1] - pad[1], hi[1] + pad[1])}
+        plot_certified_region(cert, ax0, roa_boundary=roa_boundary, **kw)
+        ax0.legend(loc="lower right", fontsize=8)
+        ax0.set_title(title, fontsize=10)
+        plot_bisection(cert, ax1)
+        ax1.set_title("levels tried", fontsize=10)
+        fig.tight_layout()
+        fig.savefig(path, dpi=120)
+    finally:
+        plt.close(fig)
     return path
 
 
@@ -274,7 +297,7 @@ def _demo(args):
     record_path = _write_record(cert, os.path.join(out, "roacert_demo_vdp.json"))
     fig_path = _figure_2d(cert, V, os.path.join(out, "roacert_demo_vdp.png"),
                           "Reversed Van der Pol: certified sublevel set",
-                          roa_boundary=system.limit_cycle())
+                          roa_boundary=system.limit_cycle(), debug=_debug(args))
     return _finish(cert, args, record_path, fig_path, exact=_VDP_EXACT_RHO)
 
 
@@ -283,7 +306,9 @@ def _load_spec(path):
     if not p.is_file():
         raise CLIError(f"SPEC {path!r} is not a file")
     try:
-        ns = runpy.run_path(str(p), run_name="__roacert_spec__")
+        # what the spec prints goes to standard error: stdout is the record with --json
+        with contextlib.redirect_stdout(sys.stderr):
+            ns = runpy.run_path(str(p), run_name="__roacert_spec__")
     except SystemExit as exc:
         raise CLIError(f"SPEC {path!r} called sys.exit({exc.code!r})") from None
     except Exception as exc:
@@ -296,7 +321,8 @@ def _load_spec(path):
         raise CLIError(f"SPEC {path!r}: `system` and `V` must be callables")
     for name in ("rho_low", "rho_high"):
         value = ns.get(name)
-        if value is not None and not (isinstance(value, (int, float)) and value > 0):
+        if value is not None and not (isinstance(value, Real) and not isinstance(value, bool)
+                                      and math.isfinite(value) and value > 0):
             raise CLIError(f"SPEC {path!r}: `{name}` must be a positive number, got {value!r}")
     base = ns.get("certifier")
     if base is not None and not hasattr(base, "fit"):
@@ -315,7 +341,7 @@ def _certify(args):
     fig_path = None
     if getattr(ns["system"], "dim", None) == 2 and not args.no_figure:
         fig_path = _figure_2d(cert, ns["V"], os.path.join(out, f"{stem}_roacert.png"),
-                              f"{stem}: certified sublevel set")
+                              f"{stem}: certified sublevel set", debug=_debug(args))
     return _finish(cert, args, record_path, fig_path)
 
 

@@ -360,3 +360,46 @@ def test_check_says_whether_a_record_is_about_the_spec(tmp_path, capsys):
     assert err.count("\n") == 1
     assert cli.main(["check", str(tmp_path / "missing.json"), spec]) == 2
     assert "is not a file" in capsys.readouterr().err
+
+
+def test_json_stdout_is_only_the_record_when_the_spec_prints(tmp_path, capsys):
+    spec = _spec(tmp_path, 'print("building the spec")\n' + textwrap.dedent(SPEC_OK))
+    code = cli.main(["certify", spec, "--chains", "128", "--json", "--seed", "3",
+                     "--confidence", "0.95", "--out", str(tmp_path / "out")])
+    captured = capsys.readouterr()
+    assert code == 0
+    assert json.loads(captured.out)["certified_rho"] > 0  # would fail on the printed line
+    assert "building the spec" in captured.err
+
+
+def test_a_figure_that_fails_leaves_the_certificate_and_its_exit_code(tmp_path, capsys):
+    # V fails on batches larger than the fit's, as the figure's grid is
+    spec = _spec(tmp_path, SPEC_OK + textwrap.dedent("""
+        _V = V
+        def V(x):
+            if x.shape[0] > 20000:
+                raise RuntimeError("V handles batches up to 20000 rows")
+            return _V(x)
+        V.dim = 2
+    """))
+    out = tmp_path / "out"
+    code = cli.main(["certify", spec, "--chains", "128", "--seed", "3", "--confidence",
+                     "0.95", "--out", str(out)])
+    captured = capsys.readouterr()
+    assert code == 0
+    assert "warning: the figure could not be drawn" in captured.err
+    assert "20000 rows" in captured.err
+    assert "certified level rho" in captured.out and "figure:" not in captured.out
+    assert json.loads((out / "spec_certificate.json").read_text())["certified_rho"] > 0
+
+
+@pytest.mark.parametrize("value, ok", [("np.float32(0.5)", True), ("np.int64(1)", True),
+                                       ("True", False), ("float('inf')", False),
+                                       ("float('nan')", False), ("-1.0", False)])
+def test_spec_brackets_are_any_positive_finite_real(tmp_path, capsys, value, ok):
+    spec = _spec(tmp_path, SPEC_OK + f"\nrho_low = {value}\n")
+    if ok:
+        assert cli._load_spec(spec)["rho_low"] > 0
+    else:
+        with pytest.raises(cli.CLIError, match="rho_low.*positive number"):
+            cli._load_spec(spec)

@@ -346,3 +346,92 @@ def test_fingerprint_does_not_depend_on_dict_insertion_order():
     p.mu, p.k = 1.0, 2.0
     q.k, q.mu = 2.0, 1.0
     assert fingerprint(p) == fingerprint(q)
+
+
+# ------------------------------------------ fingerprints of format 2 (review findings)
+def test_fingerprint_leaves_out_declared_caches():
+    system = VanDerPol()
+    before = fingerprint(system)
+    system.limit_cycle(50)  # fills VanDerPol._cycle, which mu determines
+    assert fingerprint(system) == before == fingerprint(VanDerPol())
+    assert fingerprint(VanDerPol(mu=1.5)) != before
+
+
+def test_fingerprint_sees_submodules_and_their_attributes():
+    torch.manual_seed(0)
+    nets = [torch.nn.Sequential(torch.nn.Linear(2, 3), act, torch.nn.Linear(3, 1))
+            for act in (torch.nn.Tanh(), torch.nn.Softplus(beta=5), torch.nn.Softplus(beta=4))]
+    for net in nets[1:]:
+        net.load_state_dict(nets[0].state_dict())  # same parameters, other functions
+    prints = {fingerprint(net) for net in nets}
+    assert len(prints) == 3
+    assert fingerprint(nets[0]) != fingerprint(nets[0].double())  # dtype of the weights
+
+
+_USER_CODE = """
+import functools
+import torch
+
+@functools.lru_cache
+def gain():
+    return {g}
+
+def f(x):
+    return -gain() * x
+
+class System:
+    dim = 2
+
+    def __call__(self, x):
+        return -{g} * x
+
+class Net(torch.nn.Module):
+    def forward(self, x):
+        return {g} * x.pow(2).sum(1)
+"""
+
+
+def _user_namespace(g):
+    ns = {"__name__": "user_spec"}
+    exec(_USER_CODE.format(g=g), ns)
+    return ns
+
+
+def test_fingerprint_hashes_the_code_of_user_classes_and_wrapped_functions():
+    one, three, again = _user_namespace(1.0), _user_namespace(3.0), _user_namespace(1.0)
+    for name, make in (("f", lambda ns: ns["f"]), ("System", lambda ns: ns["System"]()),
+                       ("Net", lambda ns: ns["Net"]())):
+        assert fingerprint(make(one)) != fingerprint(make(three)), name
+        assert fingerprint(make(one)) == fingerprint(make(again)), name
+
+
+@pytest.mark.parametrize("a, b", [
+    (torch.tensor([1 + 1j]), torch.tensor([1 + 2j])),
+    (torch.tensor([2 ** 53]), torch.tensor([2 ** 53 + 1])),
+    (torch.tensor([True]), torch.tensor([1.0])),
+    (torch.tensor([1.0]), torch.tensor([1.0], dtype=torch.float64)),
+])
+def test_fingerprint_hashes_a_tensors_dtype_and_bytes(a, b):
+    assert fingerprint(a) != fingerprint(b)
+    assert fingerprint(a) == fingerprint(a.clone())
+
+
+def test_records_of_format_1_are_not_matched(fitted):
+    system, V, cert = fitted
+    record = cert.to_dict()
+    assert record["format"] == 2
+    assert check_certificate(record, system, V) == cert.certified_rho_
+    with pytest.raises(ValueError, match="format 1: its fingerprints follow older rules"):
+        check_certificate({**record, "format": 1}, system, V)
+
+
+def test_records_need_a_level_and_a_finite_format(fitted):
+    record = fitted[2].to_dict()
+    for bad, match in (({k: v for k, v in record.items() if k != "certified_rho"},
+                        "certified_rho"),
+                       ({**record, "certified_rho": float("nan")}, "certified_rho"),
+                       ({**record, "certified_rho": True}, "certified_rho"),
+                       ({**record, "format": float("nan")}, "format must be a number"),
+                       ({**record, "format": -1}, "format must be a number")):
+        with pytest.raises(ValueError, match=match):
+            load_certificate(json.dumps(bad))

@@ -175,3 +175,31 @@ def test_exact_level_2d_refuses_non_finite_values():
     system = ODESystem(lambda x: -x * torch.exp(x.pow(2).sum(1, keepdim=True) * 200), dim=2)
     with pytest.raises(NonFiniteValueError, match="not finite"):
         exact_level_2d(system, QuadraticLyapunov(np.eye(2)), r_max=3.0, n_r=50, n_theta=20)
+
+
+def test_jacobian_of_a_linear_subclass_that_computes_something_else_is_autograds():
+    class Flipped(LinearSystem):
+        def __call__(self, x):
+            return -super().__call__(x)
+
+    M = np.diag([-1.0, -2.0])
+    np.testing.assert_allclose(jacobian_at_origin(LinearSystem(M)), M)
+    np.testing.assert_allclose(jacobian_at_origin(Flipped(M)), -M)  # was M: "stable"
+    with pytest.raises(NotLocallyStableError):
+        check_hurwitz(jacobian_at_origin(Flipped(M)))
+
+
+def test_a_nan_jacobian_is_named_not_a_linalg_error():
+    # -x + |x| x, with |x| written as a square root: autograd's derivative at 0 is NaN
+    system = ODESystem(lambda x: -x + torch.sqrt((x ** 2).sum(1, keepdim=True)) * x, dim=2)
+    with pytest.raises(NotLocallyStableError, match="not finite"):
+        check_hurwitz(jacobian_at_origin(system))
+
+
+@pytest.mark.parametrize("a, b", [([np.nan, 1.0], [1.0, 1.0]), ([1.0, 1.0], [np.inf, 1.0]),
+                                  ([np.inf, 1.0], [1.0, 1.0])])
+def test_separable_cubic_refuses_non_finite_rates(a, b):
+    from roacert.systems import SeparableCubic
+
+    with pytest.raises(ValueError, match="finite"):
+        SeparableCubic(a, b)

@@ -38,12 +38,16 @@ def jacobian_at_origin(system, dtype=torch.float64, device="cpu"):
     -------
     A : ndarray of shape (dim, dim)
         ``A[i, j] = d f_i / d x_j`` at ``x = 0``, float64. For a
-        :class:`~roacert.systems.LinearSystem` this is its matrix ``M``.
+        :class:`~roacert.systems.LinearSystem` this is its matrix ``M`` (unless a
+        subclass overrides ``__call__``: then autograd's).
     """
     from roacert.systems._linear import LinearSystem
 
-    if isinstance(system, LinearSystem):
-        return np.array(system.M, dtype=np.float64)
+    # the matrix only where it is what the system computes (not for a subclass
+    # that overrides __call__)
+    M = system.linear_part() if isinstance(system, LinearSystem) else None
+    if M is not None:
+        return np.array(M, dtype=np.float64)
     dim = _system_dim(system)
     x0 = torch.zeros(dim, dtype=dtype, device=device)
 
@@ -112,12 +116,19 @@ def check_hurwitz(A):
     Raises
     ------
     NotLocallyStableError
-        If some eigenvalue has a real part ``>= 0``; the message names the one
-        with the largest real part.
+        If some eigenvalue has a real part ``>= 0`` (the message names the one
+        with the largest real part), or ``A`` is not finite.
     """
     A = np.asarray(A, dtype=np.float64)
     if A.ndim != 2 or A.shape[0] != A.shape[1]:
         raise SystemShapeError(f"A must be a square matrix, got shape {A.shape}.")
+    if not np.all(np.isfinite(A)):
+        i, j = np.argwhere(~np.isfinite(A))[0]
+        raise NotLocallyStableError(
+            f"the Jacobian at the origin is not finite (A[{i}, {j}] = {A[i, j]}), so its "
+            "stability is unknown: autograd gives NaN for functions that are not "
+            "differentiable at 0 as written (sqrt(x**2 + ...) for |x|, say); write f so "
+            "that its derivative at the origin is defined.")
     return check_hurwitz_eigenvalues(np.linalg.eigvals(A))
 
 

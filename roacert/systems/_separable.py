@@ -57,6 +57,8 @@ class SeparableCubic:
         if a.shape != b.shape or a.size == 0:
             raise SystemShapeError(f"a and b must have the same length >= 1, got {a.shape}, "
                                    f"{b.shape}.")
+        if not (np.all(np.isfinite(a)) and np.all(np.isfinite(b))):
+            raise ValueError(f"a and b must be finite, got a = {a}, b = {b}.")
         if np.any(a <= 0) or np.any(b <= 0):
             raise ValueError("a and b must be positive: a for a stable origin, b for a "
                              "bounded region of attraction.")

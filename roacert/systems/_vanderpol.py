@@ -37,6 +37,8 @@ class VanDerPol:
     """
 
     dim = 2
+    #: computed on demand from ``mu``: not part of the fingerprint
+    _fingerprint_exclude = ("_cycle",)
 
     def __init__(self, mu=1.0):
         self.mu = float(mu)
