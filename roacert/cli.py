@@ -377,7 +377,9 @@ def _benchmark(args):
             "`pip install -e .`")
     cmd = [sys.executable, str(folder / script), *args.script_args]
     print(f"[roacert] running {' '.join(cmd)}", file=sys.stderr, flush=True)
-    return subprocess.call(cmd, cwd=str(folder.parent))
+    code = subprocess.call(cmd, cwd=str(folder.parent))
+    # a script killed by signal N: the shell's 128 + N (subprocess reports -N)
+    return 128 - code if code < 0 else code
 
 
 # ----------------------------------------------------------------------------- parser

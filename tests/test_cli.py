@@ -151,6 +151,13 @@ def test_benchmark_runs_script_with_arguments(tmp_path, monkeypatch):
     assert target.read_text() == "--n 10"
 
 
+def test_benchmark_killed_by_a_signal_exits_128_plus_the_signal(tmp_path, monkeypatch):
+    (tmp_path / "coverage.py").write_text(
+        "import os, signal\nos.kill(os.getpid(), signal.SIGTERM)\n")
+    monkeypatch.setattr(cli, "_find_benchmarks", lambda: tmp_path)
+    assert cli.main(["benchmark", "coverage"]) == 128 + 15
+
+
 def test_looks_and_warm_start_options_reach_the_certifier():
     import argparse
 

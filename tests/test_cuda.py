@@ -92,6 +92,12 @@ def test_modules_whose_parameters_live_on_the_gpu():
                                [[-1.0, 2.0], [-2.0, -1.0]], atol=1e-12)
     np.testing.assert_allclose(_hessian_at_origin(V, 2, device="cuda"),
                                [[4.0, 0.6], [0.6, 2.0]], atol=1e-12)
+    from roacert.lyapunov import QuadraticLyapunov
+    from roacert.systems import check_equilibrium
+
+    np.testing.assert_array_equal(check_equilibrium(f, device="cuda"), [0.0, 0.0])
+    Vl = QuadraticLyapunov.from_linearization(f, device="cuda")
+    np.testing.assert_allclose(Vl.P, QuadraticLyapunov.from_linearization(_Field()).P)
     res = {}
     for device, (fd, Vd) in (("cpu", (_Field(), _Quadratic())), ("cuda", (f, V))):
         cert = ROACertifier(sampler=LangevinSampler(n_chains=512, device=device),

@@ -203,3 +203,20 @@ def test_separable_cubic_refuses_non_finite_rates(a, b):
 
     with pytest.raises(ValueError, match="finite"):
         SeparableCubic(a, b)
+
+
+def test_origin_checks_evaluate_on_the_device_given():
+    # a system that refuses states off its device; "meta" stands in for a GPU here
+    seen = []
+
+    def f(x):
+        seen.append(x.device.type)
+        return -x
+
+    system = ODESystem(f, dim=2)
+    check_equilibrium(system, device="cpu")
+    QuadraticLyapunov.from_linearization(system, device="cpu")
+    assert set(seen) == {"cpu"}
+    with pytest.raises((NotImplementedError, RuntimeError)):
+        check_equilibrium(system, device="meta")  # reached the device: it was passed on
+    assert seen[-1] == "meta"

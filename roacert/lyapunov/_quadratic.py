@@ -113,7 +113,7 @@ class QuadraticLyapunov:
         return f"QuadraticLyapunov(P={np.array2string(self.P, precision=4, threshold=16)})"
 
     @classmethod
-    def from_linearization(cls, system, Q=None):
+    def from_linearization(cls, system, Q=None, device="cpu"):
         """Quadratic candidate from the Lyapunov equation of the linearization.
 
         With ``A = df/dx(0)``, solves ``A^T P + P A = -Q``. For a Hurwitz
@@ -125,6 +125,9 @@ class QuadraticLyapunov:
         system : callable with attribute ``dim``
         Q : array-like of shape (dim, dim), default=None
             Symmetric positive definite right-hand side; identity if None.
+        device : torch.device or str, default="cpu"
+            Where the system is evaluated at the origin (that of a system whose
+            parameters live on a GPU); the candidate follows its input's device.
 
         Returns
         -------
@@ -137,8 +140,8 @@ class QuadraticLyapunov:
         NotLocallyStableError
             If ``A`` is not Hurwitz.
         """
-        check_equilibrium(system)
-        A = jacobian_at_origin(system)
+        check_equilibrium(system, device=device)
+        A = jacobian_at_origin(system, device=device)
         # one real Schur form of A^T gives the eigenvalues (the Hurwitz check) and
         # the Bartels-Stewart solve of A^T P + P A = -Q
         T, U = scipy.linalg.schur(A.T, output="real")

@@ -62,7 +62,7 @@ def jacobian_at_origin(system, dtype=torch.float64, device="cpu"):
 EQUILIBRIUM_ATOL = 1e-9
 
 
-def check_equilibrium(system, atol=EQUILIBRIUM_ATOL, dtype=torch.float64):
+def check_equilibrium(system, atol=EQUILIBRIUM_ATOL, dtype=torch.float64, device="cpu"):
     """Check that the origin is an equilibrium, ``f(0) = 0``.
 
     Parameters
@@ -72,6 +72,9 @@ def check_equilibrium(system, atol=EQUILIBRIUM_ATOL, dtype=torch.float64):
         Largest accepted ``max_i |f_i(0)|`` (the tolerance of
         :meth:`ROACertifier.fit`'s own check).
     dtype : torch.dtype, default=torch.float64
+    device : torch.device or str, default="cpu"
+        Device of the origin the system is evaluated at (that of a system whose
+        parameters live on a GPU).
 
     Returns
     -------
@@ -85,7 +88,7 @@ def check_equilibrium(system, atol=EQUILIBRIUM_ATOL, dtype=torch.float64):
     """
     dim = _system_dim(system)
     with torch.no_grad():
-        f0 = system(torch.zeros(1, dim, dtype=dtype))
+        f0 = system(torch.zeros(1, dim, dtype=dtype, device=device))
     f0 = np.asarray(f0.detach().cpu().numpy(), dtype=np.float64).reshape(-1)
     if f0.shape != (dim,):
         raise SystemShapeError(
