@@ -642,10 +642,15 @@ class SOSRegionOfAttraction(BaseEstimator):
     -----
     The V step keeps the previous round's multiplier ``lambda`` and imposes
     ``(x^T x)^d (V - 1) + lambda Vdot`` SOS, ``V - eps |x|^2`` SOS and a
-    negative definite linearization of ``Vdot``; the previous ``V`` (scaled to
-    level 1) is feasible, so each round's fixed-V level is at least 1 (up to
-    solver tolerance). Its objective, the mean of ``V`` over states sampled in
-    and just beyond ``{V_prev <= 1}``, is a linear surrogate of the set's
+    negative definite linearization of ``Vdot``. The previous ``V`` (scaled to
+    level 1) meets the first constraint with the previous multiplier, so each
+    round's fixed-V level is usually close to or above 1, but not always: the
+    previous ``V`` may miss the ``eps`` margins, and the level step re-solves its
+    own multiplier (one review run with ``lambda_degree=0`` gave 0.998). The
+    alternation keeps the best round by its volume proxy and reports the fixed-V
+    SOS level of that round's ``V`` (solved again after scaling). The V step's objective, the mean
+    of ``V`` over states sampled in and just beyond ``{V_prev <= 1}``, is a
+    linear surrogate of the set's
     volume (the usual heuristic of the alternation literature, e.g. Jarvis-Wloszek
     et al. 2003; Topcu, Packard and Seiler 2008).
 
