@@ -152,6 +152,19 @@ def _square_norm(dim, power):
     return out
 
 
+def _check_not_overridden(obj, classes, what):
+    """Refuse a subclass of a known class whose ``__call__`` is its own.
+
+    Its stored parameters then need not describe what it computes, so the closed
+    polynomial form of the parent would be about another function.
+    """
+    for cls in classes:
+        if isinstance(obj, cls) and type(obj).__call__ is not cls.__call__:
+            raise SystemShapeError(
+                f"{type(obj).__name__} overrides {cls.__name__}.__call__, so its "
+                f"parameters need not describe {what}.")
+
+
 def vector_field_polynomial(system):
     """Polynomial form of a system's vector field, one coefficient dict per component.
 
@@ -194,12 +207,9 @@ def vector_field_polynomial(system):
                     f"component {i} of f has the constant term {c0:.6g}: f(0) != 0, so "
                     "the origin is not an equilibrium. Shift the state to the equilibrium.")
         return f
-    for cls in (VanDerPol, LinearSystem, SeparableCubic):
-        if isinstance(system, cls) and type(system).__call__ is not cls.__call__:
-            raise SystemShapeError(
-                f"{type(system).__name__} overrides {cls.__name__}.__call__, so its "
-                "parameters need not describe its vector field; pass the field as a list "
-                "of {exponent tuple: coefficient} dicts, one per component.")
+    _check_not_overridden(system, (VanDerPol, LinearSystem, SeparableCubic),
+                          "its vector field; pass the field as a list of {exponent tuple: "
+                          "coefficient} dicts, one per component")
     if isinstance(system, VanDerPol):
         mu = system.mu
         return [{(0, 1): -1.0}, {(1, 0): 1.0, (0, 1): -mu, (2, 1): mu}]
@@ -244,12 +254,8 @@ def candidate_polynomial(V, dim=None):
     """
     from roacert.lyapunov import DictGramLyapunov, PolynomialLyapunov, QuadraticLyapunov
 
-    for cls in (QuadraticLyapunov, PolynomialLyapunov, DictGramLyapunov):
-        if isinstance(V, cls) and type(V).__call__ is not cls.__call__:
-            raise SystemShapeError(
-                f"{type(V).__name__} overrides {cls.__name__}.__call__, so its parameters "
-                "need not describe its values; pass V as an {exponent tuple: coefficient} "
-                "dict.")
+    _check_not_overridden(V, (QuadraticLyapunov, PolynomialLyapunov, DictGramLyapunov),
+                          "its values; pass V as an {exponent tuple: coefficient} dict")
     if isinstance(V, dict):
         out = {}
         for e, c in V.items():
