@@ -31,7 +31,10 @@ Four studies, each printed as a table:
     ``1 - (1 - p)^n``, the probability that some chain reaches the upper basin,
     not the nominal level: the bound is about the basins the chains found (the
     evidence's ``escape_mass``, ``ln(1/delta) / n``, says how small an unseen
-    share can be).
+    share can be). A second table spreads each basin's values over a width up
+    to the gap between them: with fewer than ``k`` block maxima from the top
+    basin and a spread comparable to the gap, coverage falls below ``1 - (1 -
+    p)^n`` (the ``k`` order statistics the bound reads mix the basins).
 ``timing``
     Time per level of the default bound + goodness of fit at 100 blocks and
     confidence 0.9999 (target <= 1 s).
@@ -412,6 +415,30 @@ def basins_study(reps, seed=3, n=1024, block=8, conf=0.99, d=10):
               f"{1 - (1 - p) ** n:>10.3f}")
     print(f"nominal {conf}; escape_mass at delta = 1e-4: ln(1e4)/{n} = {math.log(1e4) / n:.4f} "
           f"= {math.log(1e4):.1f}/{n} chains")
+    # the statement above needs the top basin's values to be concentrated (polished
+    # chains at their local maximum, a dither-sized spread): with a spread comparable
+    # to the gap below it and fewer than k block maxima from the top basin, the k
+    # order statistics the bound reads mix the basins and it undercovers even when
+    # the basin was seen
+    print(f"\ntop basin's spread against the gap g = 0.01 to the next one (values: basin "
+          f"height - spread * U, U uniform; bound a = 1.5, d = 2)")
+    print(f"{'spread / gap':>12} {'chains in top basin':>20} {'coverage':>9} "
+          f"{'CP95 interval':>15} {'1-(1-p)^n':>10}")
+    gap = 0.01
+    for ratio in (1e-4, 0.1, 1.0):
+        for hits_expected in (2, 5, 20):
+            p = hits_expected / n
+            covered = 0
+            for _ in range(reps):
+                top = rng.uniform(size=n) < p
+                v = np.where(top, 0.0, -gap) - ratio * gap * rng.uniform(size=n)
+                m = v[: n // block * block].reshape(-1, block).max(axis=1)
+                b = order_statistic_bound(m, conf, k=default_k(m.size), tail_exponent=1.5,
+                                          allow_atoms=True).value
+                covered += b >= 0.0
+            lo, hi = clopper_pearson(covered, reps)
+            print(f"{ratio:>12g} {f'{hits_expected}/{n}':>20} {covered / reps:>9.3f} "
+                  f"[{lo:.3f}, {hi:.3f}] {1 - (1 - p) ** n:>10.3f}")
 
 
 def timing_study(repeats=5):

@@ -353,7 +353,12 @@ class ROACertifier(BaseEstimator):
     ``escape_mass = ln(1e4) / n_chains`` (not checkable; see the coverage evidence
     in each result). A thin region where ``Vdot > 0`` that no chain visits is
     invisible to every statistic; a basin that a share ``p`` of the chains reaches
-    is missed with probability ``(1 - p)^n_chains``.
+    is missed with probability ``(1 - p)^n_chains``. That figure needs the chains
+    in a basin to end concentrated at its maximum (as polishing makes them): when
+    fewer than ``k_order`` block maxima come from the top basin and its values
+    spread as widely as the gap to the next basin, the bound undercovers even when
+    the basin was found, by at most that spread (see :doc:`/certificate`; the
+    evidence warns below 10 chains at the highest maximum).
 
     In the sublevel formulation the core ``{V < 1e-6 rho}`` is not sampled
     directly: there ``Vdot / V`` tends to the value of the linearization, which
@@ -877,14 +882,13 @@ class ROACertifier(BaseEstimator):
                 self.stopped_reason_ = getattr(self.search_, "stopped_reason_", "converged")
                 certificate = self._last_certified(rho)
                 if self.confirm and rho > 0:
+                    n_before = len(self.results_)
                     try:
                         rho, certificate = self._confirm(certify, rho)
                         self.confirmed_ = certificate is not None
                     except _TimeBudgetExceeded:
-                        self.stopped_reason_ = (
-                            f"max_time={self.max_time:g} s spent before the confirmation "
-                            "run: the level was certified once by the search and not "
-                            "confirmed by a fresh run")
+                        rho, certificate, self.stopped_reason_ = \
+                            self._unconfirmed(rho, self.results_[n_before:])
         finally:
             # also on KeyboardInterrupt or an error: keep every level finished so far
             self.history_ = pd.DataFrame([r.to_record() for r in self.results_])
@@ -910,6 +914,30 @@ class ROACertifier(BaseEstimator):
         # fitted only once a fit has finished: an interrupted fit keeps history_
         # and results_ (the levels finished so far) but no certified level
         return hasattr(self, "certified_rho_")
+
+    def _unconfirmed(self, rho, confirm_runs):
+        """Level, certificate and reason when the budget ends inside the confirmation.
+
+        The confirmation runs that finished all failed (a success ends it), and a
+        fresh run that does not certify a level is evidence against it, a
+        counterexample a proof: the level kept is the largest one certified by the
+        search below every level a finished confirmation run failed and every
+        refuted level, unconfirmed.
+        """
+        if not confirm_runs:
+            return rho, self._last_certified(rho), (
+                f"max_time={self.max_time:g} s spent before the confirmation run: the "
+                "level was certified once by the search and not confirmed by a fresh run")
+        ceiling = min(min(r.rho for r in confirm_runs),
+                      min((r.rho for r in self.results_ if r.status == "rejected"),
+                          default=np.inf))
+        levels = [r.rho for r in self.results_ if r.certified and r.rho < ceiling]
+        kept = max(levels) if levels else 0.0
+        tried = ", ".join(f"{r.rho:.6g} {r.status}" for r in confirm_runs)
+        return kept, self._last_certified(kept) if kept > 0 else None, (
+            f"max_time={self.max_time:g} s spent during the confirmation run ({tried}): "
+            f"the level is the largest certified by the search below those, not confirmed "
+            "by a fresh run")
 
     def _best_certified(self):
         # largest certified level below every level refuted by a counterexample

@@ -360,3 +360,55 @@ def test_a_tail_estimator_without_confidence_is_refused_before_any_level():
     system = ODESystem(lambda x: -x, dim=2, name="decay")
     with pytest.raises(TypeError, match="has no parameter 'confidence'"):
         ROACertifier(tail_estimator=NoConfidence()).fit(system, QuadraticLyapunov(np.eye(2)))
+
+
+class _ScriptedSampler(LangevinSampler):
+    """Chains of the real sampler; the ``refute_at``-th call (0-based) returns a planted
+    counterexample after sleeping ``sleep`` seconds (a confirmation run that ends the
+    budget)."""
+
+    def __init__(self, n_chains=256, n_steps=60, n_polish_steps=60, random_state=None,
+                 refute_at=1, sleep=0.0):
+        super().__init__(n_chains=n_chains, n_steps=n_steps, n_polish_steps=n_polish_steps,
+                         random_state=random_state)
+        self.refute_at = refute_at
+        self.sleep = sleep
+
+    def sample(self, region, **kwargs):
+        calls = _ScriptedSampler.calls
+        _ScriptedSampler.calls += 1
+        res = super().sample(region, **kwargs)
+        if calls == self.refute_at:
+            time.sleep(self.sleep)
+            x = np.array([0.1, 0.0])
+            res = type(res)(**{**vars(res), "counterexample": x, "max_observed": 1.0})
+        return res
+
+
+class _OneLevel(BisectionSearch):
+    """Certifies one level and stops (the budget then ends inside the confirmation)."""
+
+    def run(self, certify):
+        certify(0.5, "lower")
+        self.stopped_reason_ = "converged"
+        return 0.5
+
+
+@pytest.mark.parametrize("refute_at, sleep, expected", [
+    (1, 1.5, 0.0),    # the confirmation run refutes 0.5 and ends the budget
+    (99, 0.0, 0.5),   # no confirmation run fails: confirmed
+])
+def test_a_level_refuted_by_its_confirmation_is_not_kept_when_the_budget_ends(
+        refute_at, sleep, expected):
+    _ScriptedSampler.calls = 0
+    cert = ROACertifier(sampler=_ScriptedSampler(refute_at=refute_at, sleep=sleep),
+                        search=_OneLevel(), max_time=1.0, random_state=0).fit(STABLE, V2)
+    assert cert.certified_rho_ == expected
+    if expected == 0.0:
+        # before, 0.5 stayed certified (and predicted) after the fresh run refuted it
+        assert list(cert.history_.status) == ["certified", "rejected"]
+        assert cert.certificate_ is None and not cert.confirmed_
+        assert "during the confirmation run (0.5 rejected)" in cert.stopped_reason_
+        assert not cert.predict([[0.1, 0.0]]).any()
+    else:
+        assert cert.confirmed_

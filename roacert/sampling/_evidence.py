@@ -10,7 +10,9 @@ __all__ = ["coverage_evidence"]
 
 # Thresholds of the human-readable warning (see `coverage_evidence`).
 MIN_CHAINS = 100
-MIN_TOP_HITS = 5
+# the order-statistic bound reads the top 10 block maxima (default k): with fewer
+# chains at the highest maximum it covers only if their values are concentrated
+MIN_TOP_HITS = 10
 MAX_UNSEEN_MASS = 0.1
 
 
@@ -93,8 +95,9 @@ def coverage_evidence(sample, manifold_dim, rel_tol=1e-3, delta=1e-4, fitted_sha
     None of this proves that the chains found the global maximum: a thin region
     no chain visits leaves no trace in any of these numbers. They only flag the
     visible symptoms of poor coverage. The warning is raised when there are fewer
-    than 100 chains, fewer than 5 chains at the highest maximum (the top of the
-    sampled law rests on a handful of chains), a Good-Turing unseen mass above
+    than 100 chains, fewer than 10 chains at the highest maximum (the top of the
+    sampled law rests on a handful of chains, fewer than the 10 block maxima the
+    default bound reads), a Good-Turing unseen mass above
     0.1, start rays where ``V`` is not increasing (not star-shaped), or a fitted
     shape clearly above ``-2/(d+1)`` (by more than ``2 / sqrt(k)``, a rough
     standard error with ``k`` the number of values fitted): a tail heavier than a
@@ -136,7 +139,9 @@ def coverage_evidence(sample, manifold_dim, rel_tol=1e-3, delta=1e-4, fitted_sha
             warnings.append(f"only {n} independent chain(s) (< {MIN_CHAINS})")
         if evidence["top_hits"] < MIN_TOP_HITS:
             warnings.append(
-                f"only {evidence['top_hits']} chain(s) reached the highest maximum")
+                f"only {evidence['top_hits']} chain(s) reached the highest maximum (fewer "
+                f"than the {MIN_TOP_HITS} block maxima the bound reads: it covers only if "
+                "their values are concentrated at it)")
         if evidence["unseen_mass"] > MAX_UNSEEN_MASS:
             warnings.append(
                 f"Good-Turing unseen mass {evidence['unseen_mass']:.2f} > "
