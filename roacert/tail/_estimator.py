@@ -378,7 +378,9 @@ class GEVTailEstimator(DensityMixin, BaseEstimator):
                                                  random_state=seed_boot)]
         if bounds:
             best = max(bounds, key=lambda b: b.value)
-            self.upper_bound_ = float(best.value)
+            # the endpoint is at least every value seen: the percentile bootstrap can
+            # fall below the sample maximum at low confidence, the others cannot
+            self.upper_bound_ = max(float(best.value), float(np.max(x)))
             self.bound_method_ = best.method
         else:
             self.upper_bound_ = math.inf
