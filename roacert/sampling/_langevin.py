@@ -237,12 +237,14 @@ class LangevinSampler(BaseEstimator):
     **Closed-form paths.** For a quadratic ``V`` (``QuadraticLyapunov``) the
     region evaluates the gradient of ``Vdot`` with one vector-Jacobian product
     through ``f``, and for a linear system (``LinearSystem``) with a single
-    ``(chunk, dim) x (dim, 2 dim)`` product per step; other candidates use
-    automatic differentiation (see :mod:`roacert._region`). On the linear-quadratic
-    path the Langevin phase runs a fused step (:mod:`roacert.sampling._fused`):
-    every vector of the update lies in the span of a chain's position and its two
-    product rows, so a step is that product, one batched ``2 x 4`` product per chain
-    for all the norms and inner products, and five passes over the chains; it
+    product per step: ``(chunk, dim) x (dim, dim)`` with ``Wy`` when the whitening
+    makes ``V = |y|^2`` (the default for a quadratic candidate), ``(chunk, dim) x
+    (dim, 2 dim)`` with ``[Py | Wy]`` otherwise; other candidates use automatic
+    differentiation (see :mod:`roacert._region`). On the linear-quadratic path the
+    Langevin phase runs a fused step (:mod:`roacert.sampling._fused`): every vector
+    of the update lies in the span of a chain's position and its product rows, so a
+    step is that product, one batched ``2 x 3`` (``2 x 4`` off a sphere) product per
+    chain for all the norms and inner products, and a few passes over the chains; it
     follows the general loop's trajectories to rounding (tested).
 
     **Noise.** Each step draws one float32 Gaussian tensor per chunk, its two
