@@ -155,10 +155,12 @@ def profile_endpoint_bound(x, confidence=0.99):
     Assumed: the block maxima are independent and GEV distributed with
     ``xi <= 0``, and the likelihood-ratio statistic is close to its chi-square
     limit. That limit is *not* proved here for ``xi <= -1/2`` (the non-regular
-    range, Smith 1985); the coverage of this bound there is a measured fact
-    (``benchmarks/results/coverage_quick.log``: 0.98 at ``xi = -0.7``, 1.00 at
-    ``xi = -1.5`` for a nominal 0.99 with 50 maxima, 50 repetitions; but 0.64-0.72
-    for a nominal 0.9 at ``xi = -0.7`` and ``-1``), not a theorem. Proved by
+    range, Smith 1985), and measured it under-covers there: with 500 repetitions
+    per cell (``benchmarks/results/coverage_profile_500_session12.log``), 0.93-0.98
+    for a nominal 0.99 and 0.62-0.80 for a nominal 0.9 at ``xi`` in
+    ``{-0.7, -1}`` (``n`` in 50-200), 0.98-0.99 and 0.83-0.87 at ``xi = -0.3``,
+    0.98-1.00 at ``xi = -1.5``. Do not certify with this bound alone; the
+    estimator's default combines it with the order-statistic bound. Proved by
     construction: the bound is at least the restricted MLE of the endpoint and at
     least the sample maximum.
     The crossing is found on a log-spaced grid of gaps (8 per decade, from ``1e-8``

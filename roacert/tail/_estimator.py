@@ -38,7 +38,9 @@ class GEVTailEstimator(DensityMixin, BaseEstimator):
         One-sided confidence level of the upper bound, in ``(0, 1)``.
     method : {"combined", "profile", "order_statistic", "bootstrap"}, \
             default="combined"
-        How ``upper_bound_`` is computed: ``"profile"`` likelihood of the endpoint,
+        How ``upper_bound_`` is computed: ``"profile"`` likelihood of the endpoint
+        (under-covers for ``-1 <= xi <= -1/2``: 0.93-0.98 at a nominal 0.99, see
+        :func:`~roacert.tail.profile_endpoint_bound`; not for certificates),
         ``"order_statistic"`` bound from the ``k`` largest maxima, ``"combined"``:
         with a structural tail exponent (from ``dimension`` or ``tail_exponent``)
         the order-statistic bound with that exponent, which needs no GEV fit and
