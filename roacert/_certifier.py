@@ -881,6 +881,12 @@ class ROACertifier(BaseEstimator):
             else:
                 self.stopped_reason_ = getattr(self.search_, "stopped_reason_", "converged")
                 certificate = self._last_certified(rho)
+                if not rho >= 0 or (rho > 0 and certificate is None):
+                    # a custom search must return a level it had certified (or 0)
+                    raise ValueError(
+                        f"the search returned rho = {rho!r}, a level no certify() call "
+                        "certified in this fit; a search's run(certify) must return one of "
+                        "the levels certify returned True for, or 0")
                 if self.confirm and rho > 0:
                     n_before = len(self.results_)
                     try:

@@ -412,3 +412,17 @@ def test_a_level_refuted_by_its_confirmation_is_not_kept_when_the_budget_ends(
         assert not cert.predict([[0.1, 0.0]]).any()
     else:
         assert cert.confirmed_
+
+
+@pytest.mark.parametrize("returned", [0.7, float("nan")])
+def test_a_search_that_returns_a_level_it_did_not_certify_is_refused(returned):
+    class Liar(BisectionSearch):
+        def run(self, certify):
+            certify(0.5, "lower")
+            return returned
+
+    cert = ROACertifier(sampler=LangevinSampler(n_chains=128, n_steps=40, n_polish_steps=40),
+                        search=Liar(), confirm=False, random_state=0)
+    with pytest.raises(ValueError, match="no certify\\(\\) call certified"):
+        cert.fit(STABLE, V2)
+    assert not hasattr(cert, "certified_rho_")

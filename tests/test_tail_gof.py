@@ -105,3 +105,22 @@ def test_the_pvalue_of_a_clear_misfit_is_small():
     x = np.where(mix, gev_rvs(-0.5, 0, 1, size=100, random_state=rng),
                  gev_rvs(-0.5, 2.5, 0.3, size=100, random_state=rng))
     assert gof_pvalue(x, statistic="ad", n_boot=99, random_state=0).pvalue <= 0.05
+
+
+def test_failed_refits_count_against_the_fit(monkeypatch):
+    import roacert.tail._gof as gof_module
+
+    x = gev_rvs(-0.3, 0.0, 1.0, size=60, random_state=0)
+    fit = gev_fit(x)
+    good = gof_pvalue(x, fit, n_boot=49, random_state=1).pvalue
+    real = gof_module.gev_fit_batch
+
+    def failing(sims):
+        out = dict(real(sims))
+        out["shape"] = np.full_like(out["shape"], np.nan)  # every refit failed
+        return out
+
+    monkeypatch.setattr(gof_module, "gev_fit_batch", failing)
+    # nothing was checked: the smallest p-value, never a pass (before: p = 1)
+    assert gof_pvalue(x, fit, n_boot=49, random_state=1).pvalue == pytest.approx(1 / 50)
+    assert good > 1 / 50

@@ -183,7 +183,9 @@ def gof_pvalues(x, fit=None, statistics=_STATISTICS, n_boot=199, random_state=No
     for st in statistics:
         t_obs = float(_edf_statistics(u_obs, st)[0])
         t_sim = _edf_statistics(u_sim, st)
-        # A failed refit (nan) counts against the fit: it is treated as T* >= T.
-        exceed = np.count_nonzero(~(t_sim < t_obs))
+        # A failed refit (nan) counts against the fit: it is treated as T* < T, which
+        # lowers the p-value (a NaN observed statistic gives the smallest one), so a
+        # fit the simulation could not check never passes on that account
+        exceed = np.count_nonzero(t_sim >= t_obs)
         out[st] = GOFResult(t_obs, float((1.0 + exceed) / (1.0 + n_boot)), st, n_boot)
     return out
