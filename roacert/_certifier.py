@@ -234,10 +234,12 @@ class ROACertifier(BaseEstimator):
         Confidence of each level's upper bound. ``None`` keeps the tail
         estimator's own ``confidence`` (0.99 by default); a value here overrides it.
     region : {"sublevel", "boundary"}, default="sublevel"
-        ``"sublevel"`` certifies ``Vdot < 0`` on all of ``{0 < V <= rho}`` by
-        bounding the decay ratio ``Vdot / V`` there (sound, and monotone in
-        ``rho`` so bisection is sound). ``"boundary"`` is the paper's formulation
-        (``Vdot`` on ``{V = rho}``), kept for reproduction: it is neither a proof
+        ``"sublevel"`` certifies ``Vdot < 0`` on the component of ``{0 < V <= rho}``
+        around the origin that the chains search and :meth:`predict` accepts (its
+        part star-shaped about the origin) by bounding the decay ratio ``Vdot / V``
+        there (sound, and monotone in ``rho`` so bisection is sound).
+        ``"boundary"`` is the paper's formulation (``Vdot`` on ``{V = rho}``), kept
+        for reproduction: it is neither a proof
         of decrease inside the set nor monotone in ``rho``.
     confirm : bool, default=True
         Re-certify the level found by the search with fresh, independent chains
@@ -360,9 +362,20 @@ class ROACertifier(BaseEstimator):
     the basin was found, by at most that spread (see :doc:`/certificate`; the
     evidence warns below 10 chains at the highest maximum).
 
-    In the sublevel formulation the core ``{V < 1e-6 rho}`` is not sampled
-    directly: there ``Vdot / V`` tends to the value of the linearization, which
-    the chains see from outside.
+    What is assumed besides: in the sublevel formulation the chains do not sample
+    the core ``{V < 1e-6 rho}`` (there ``Vdot / V`` is a 0/0 limit). It is covered
+    by the linearization: ``Vdot / V`` tends to ``core_rate`` at the origin
+    (exact), and the certificate assumes that the nonlinear terms do not change
+    its sign inside the core (a feature of ``f`` smaller than the core, such as a
+    second equilibrium within it, is invisible, like any region no chain visits).
+    Without a positive definite Hessian of ``V`` at the origin (``V = |x|^4``, a
+    candidate not twice differentiable at 0, or ``dim > 256`` without
+    ``V.hessian_at_origin()``) nothing covers the core, which is then not small
+    (for ``V = |x|^4`` a ball of 3% of the level's radius): such levels are
+    inconclusive, never certified (a counterexample still rejects them). Parts of
+    ``{V <= rho}`` away from the origin's star-shaped component (a separate ring
+    of low ``V``) are neither searched nor certified; :meth:`predict` accepts
+    only that component and never a state with ``V > rho``.
 
     A fitted certifier keeps a reference to ``V`` (:meth:`predict` evaluates it),
     so it pickles only when ``V`` does (a lambda does not); :meth:`to_dict` is the
@@ -738,6 +751,15 @@ class ROACertifier(BaseEstimator):
         elif bound >= 0:
             status, reason = "inconclusive", (
                 f"upper bound {bound:.4g} is not negative (no counterexample seen)")
+        elif region.kind == "sublevel" and region.core_rate is None:
+            # the chains stay out of the core {V < 1e-6 rho}; only the limit at the
+            # origin of a locally quadratic V covers it (V = |x|^4: the core is 3% of
+            # the level's radius, where a second equilibrium went unseen)
+            status, reason = "inconclusive", (
+                "V's Hessian at the origin is not positive definite (or not available: "
+                "dim > 256 without V.hessian_at_origin()), so nothing covers the core "
+                "{V < 1e-6 rho} that the chains do not sample; the bound "
+                f"{bound:.4g} < 0 holds only outside it")
         else:
             status, reason = "certified", (
                 f"upper bound {bound:.4g} < 0 at {confidence:g} ({stats['bound_method']}"
@@ -1031,6 +1053,14 @@ class ROACertifier(BaseEstimator):
         y, r = y.to(region.device), r.to(region.device)
         u = y[nz] / r[nz, None]
         ratio[nz.cpu()] = (r[nz] / region.radial_crossing(u)).cpu().to(torch.float64)
+        # the crossing is found on a grid along each ray, which can step over a thin
+        # excursion of V above rho: a state with V > rho is never inside
+        with torch.no_grad():
+            v = self._V(torch.as_tensor(X, dtype=torch.float64, device=region.device))
+        v = v.detach().cpu().to(torch.float64).reshape(-1)
+        above = v > self.certified_rho_
+        ratio = torch.where(above, torch.maximum(ratio, torch.sqrt(v / self.certified_rho_)),
+                            ratio)
         return ratio.numpy()
 
     def score(self, X, y=None):

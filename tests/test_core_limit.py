@@ -88,3 +88,26 @@ def test_the_boundary_formulation_has_no_core():
     res = ROACertifier(region="boundary", sampler=LangevinSampler(n_chains=256),
                        random_state=0).certify_level(DAMPED, QuadraticLyapunov(P), 0.3)
     assert np.isnan(res.tail["core_rate"]) and not res.tail["core_floor"]
+
+
+def test_a_core_no_linearization_covers_is_not_certified():
+    # A = -I, V = |x|^4 (Hessian 0 at the origin): the chains stay out of the core
+    # {V < 1e-6 rho}, a ball of 3% of the level's radius, and a second equilibrium
+    # sits in it at (0.02, 0); before, the level was certified (and a fit confirmed
+    # 2^30, predict accepting the equilibrium)
+    def f(x):
+        g = ((x[:, :1] - 0.02) ** 2 + x[:, 1:] ** 2) / 0.0004
+        return -x * g
+
+    system = ODESystem(f, dim=2)
+
+    def V(x):
+        return (x ** 2).sum(1) ** 2
+
+    cert = ROACertifier(sampler=LangevinSampler(n_chains=128, n_steps=60, n_polish_steps=60),
+                        random_state=0)
+    res = cert.certify_level(system, V, 1.0)
+    assert res.status == "inconclusive"
+    assert "Hessian at the origin is not positive definite" in res.reason
+    assert res.upper_bound < 0  # the chains' bound, outside the core, is negative
+    assert np.isnan(res.tail["core_rate"])

@@ -135,6 +135,25 @@ def test_radial_ratio_is_predict(vdp_cert):
     np.testing.assert_allclose(ratio[:-1], np.sqrt(v / cert.certified_rho_), rtol=1e-9)
 
 
+def test_predict_never_accepts_a_state_above_the_level():
+    # a thin bump of V above rho on the ray (1, 0) at |x| = 0.51 that the crossing's
+    # 48-point grid steps over: before, predict accepted (0.51, 0), where V = 10.3
+    from roacert.systems import ODESystem
+
+    def V(x):
+        return (x ** 2).sum(1) + 10 * torch.exp(
+            -((x - torch.tensor([0.51, 0.0], dtype=x.dtype)) ** 2).sum(1) / 0.005 ** 2)
+
+    cert = ROACertifier(sampler=LangevinSampler(n_chains=96, n_steps=20, n_polish_steps=20),
+                        search=BisectionSearch(rho_low=0.5, rho_high=1.0), random_state=0)
+    cert.fit(ODESystem(lambda x: -x, dim=2), V)
+    cert.certified_rho_ = 1.0  # whatever the fit gave: the level predict applies
+    x = np.array([[0.51, 0.0], [0.3, 0.0], [0.0, 0.9]])
+    v = V(torch.as_tensor(x)).numpy()
+    assert v[0] > 1.0 and np.all(v[1:] <= 1.0)
+    np.testing.assert_array_equal(cert.predict(x), [False, True, True])
+
+
 def test_nothing_certified_predicts_nothing(vdp_cert):
     from sklearn.base import clone
 
