@@ -172,7 +172,10 @@ def test_rounding_tie_above_the_bound_is_not_a_model_failure(gap, status):
     from roacert.sampling import SampleResult
 
     case = linear_quadratic_case(3, random_state=0)
-    region = _region(case)
+    # the fit's own geometry: with the core limit of the positive definite quadratic
+    # V (a region without it certifies nothing, since nothing covers the core)
+    region = ROACertifier()._prepare(case.system, case.V)[2].at_level(1.0)
+    assert region.core_rate is not None and region.core_rate < -1.92
     values = np.full(512, -1.92)
     sample = SampleResult(values=values, local_maxima=values.copy(),
                           states=np.zeros((512, 3)), max_observed=-1.92 * (1 - gap),
