@@ -420,8 +420,8 @@ def basins_study(reps, seed=3, n=1024, block=8, conf=0.99, d=10):
     # to the gap below it and fewer than k block maxima from the top basin, the k
     # order statistics the bound reads mix the basins and it undercovers even when
     # the basin was seen
-    print(f"\ntop basin's spread against the gap g = 0.01 to the next one (values: basin "
-          f"height - spread * U, U uniform; bound a = 1.5, d = 2)")
+    print("\ntop basin's spread against the gap g = 0.01 to the next one (values: basin "
+          "height - spread * U, U uniform; bound a = 1.5, d = 2)")
     print(f"{'spread / gap':>12} {'chains in top basin':>20} {'coverage':>9} "
           f"{'CP95 interval':>15} {'1-(1-p)^n':>10}")
     gap = 0.01
