@@ -812,6 +812,13 @@ class ROACertifier(BaseEstimator):
             directions = linearization_directions(A, H, transform)
         geometry = Region(system, V, 1.0, kind=self.region, transform=transform, dtype=dtype,
                           device=device, directions=directions, core=core)
+        if self.region == "sublevel" and core is None:
+            warnings.warn(
+                "V's Hessian at the origin is not positive definite (or not available: "
+                "dim > 256 without V.hessian_at_origin()), so no level can be certified: "
+                "the chains do not sample the core {V < 1e-6 rho}, and only the "
+                "linearization of a locally quadratic V covers it. Levels can still be "
+                "rejected by counterexamples.", RuntimeWarning, stacklevel=3)
         return steps, dim, geometry
 
     def certify_level(self, system, V, rho, random_state=None):

@@ -350,6 +350,9 @@ def _check(args):
 
     if not Path(args.record).is_file():
         raise CLIError(f"RECORD {args.record!r} is not a file")
+    if args.record.endswith(".py") and not args.spec.endswith(".py"):
+        raise CLIError(f"RECORD {args.record!r} looks like a spec and SPEC {args.spec!r} "
+                       "like a record: the order is `roacert check RECORD SPEC`")
     record = load_certificate(args.record)
     ns = _load_spec(args.spec)
     rho = check_certificate(record, ns["system"], ns["V"])

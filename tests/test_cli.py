@@ -367,6 +367,9 @@ def test_check_says_whether_a_record_is_about_the_spec(tmp_path, capsys):
     assert err.count("\n") == 1
     assert cli.main(["check", str(tmp_path / "missing.json"), spec]) == 2
     assert "is not a file" in capsys.readouterr().err
+    # the arguments swapped: said so, not "not valid JSON"
+    assert cli.main(["check", spec, record]) == 2
+    assert "the order is `roacert check RECORD SPEC`" in capsys.readouterr().err
 
 
 def test_json_stdout_is_only_the_record_when_the_spec_prints(tmp_path, capsys):

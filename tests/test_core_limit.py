@@ -106,7 +106,8 @@ def test_a_core_no_linearization_covers_is_not_certified():
 
     cert = ROACertifier(sampler=LangevinSampler(n_chains=128, n_steps=60, n_polish_steps=60),
                         random_state=0)
-    res = cert.certify_level(system, V, 1.0)
+    with pytest.warns(RuntimeWarning, match="no level can be certified"):
+        res = cert.certify_level(system, V, 1.0)
     assert res.status == "inconclusive"
     assert "Hessian at the origin is not positive definite" in res.reason
     assert res.upper_bound < 0  # the chains' bound, outside the core, is negative

@@ -197,7 +197,10 @@ def check_hurwitz_eigenvalues(eigvals):
     if not np.isfinite(worst) or worst.real >= 0:
         raise NotLocallyStableError(
             f"The linearization at the origin is not Hurwitz: eigenvalue {worst:.6g} has real "
-            f"part {worst.real:.6g} >= 0, so the origin is not locally exponentially stable "
-            "and there is no region of attraction to certify."
+            f"part {worst.real:.6g} >= 0, so the origin is not locally exponentially stable. "
+            "roacert needs a Hurwitz linearization: a region of attraction may still exist "
+            "(stability through the nonlinear terms, such as dx2/dt = -x1^3 - x2), but no "
+            "quadratic candidate comes from the linearization, and the certificate rests on "
+            "it near the origin."
         )
     return eigvals
