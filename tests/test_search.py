@@ -90,3 +90,29 @@ def test_bisection_stops_when_the_bracket_is_within_rtol_of_its_lower_end():
     rho = BisectionSearch(initial_level=1.0, rtol=0.5, growth=1.6).run(
         lambda r, stage: r <= 1.5)
     assert rho == pytest.approx(1.3)
+
+
+def test_a_given_rho_low_is_tested_as_it_is():
+    # before, rho_low = 3 with rho_high = 4 was replaced by rho_high / growth = 2
+    calls = []
+    rho = BisectionSearch(rho_low=3.0, rho_high=4.0, rtol=0.01).run(_oracle(3.5, calls))
+    assert calls[0] == (3.0, "lower")
+    assert 3.5 / 1.01 <= rho <= 3.5
+
+
+@pytest.mark.parametrize("n", [1, 3])
+def test_max_expansions_counts_divisions_after_the_first_level(n):
+    calls = []
+    search = BisectionSearch(max_expansions=n)
+    assert search.run(_oracle(0.0, calls)) == 0.0
+    assert [stage for _, stage in calls] == ["lower"] * (n + 1)
+    assert f"max_expansions={n} divisions" in search.stopped_reason_
+
+
+def test_a_bracket_at_float_resolution_asks_no_level_twice():
+    calls = []
+    search = BisectionSearch(rho_high=2.0, rtol=1e-300, max_iter=200)
+    rho = search.run(_oracle(1.3, calls))
+    levels = [r for r, _ in calls]
+    assert len(levels) == len(set(levels))  # before: 28 repeats
+    assert rho <= 1.3 and "floating-point resolution" in search.stopped_reason_

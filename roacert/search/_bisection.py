@@ -43,7 +43,8 @@ class BisectionSearch(BaseEstimator):
     shrink : float, default=10.0
         Factor of the downward search for a first certified level.
     max_expansions : int, default=30
-        Largest number of upward or downward bracketing steps.
+        Largest number of upward bracketing steps (multiplications by ``growth``)
+        or downward ones (divisions by ``shrink``, after the first level).
 
     Attributes
     ----------
@@ -110,11 +111,14 @@ class BisectionSearch(BaseEstimator):
                 f"rho_low = {self.rho_low} must be smaller than rho_high = {self.rho_high}"
             )
         lo = self.initial_level if self.rho_low is None else self.rho_low
-        if self.rho_high is not None:
+        if self.rho_low is None and self.rho_high is not None:
+            # the default start below the given upper end (a given rho_low is tested
+            # as it is: it is already below rho_high)
             lo = min(lo, self.rho_high / self.growth)
         self.stopped_reason_ = "converged"
         failed = None
-        for _ in range(self.max_expansions):
+        # the first level, then up to max_expansions divisions
+        for _ in range(self.max_expansions + 1):
             if certify(lo, "lower"):
                 break
             failed = lo
@@ -153,6 +157,11 @@ class BisectionSearch(BaseEstimator):
             if hi - lo <= self.rtol * lo:
                 break
             mid = 0.5 * (lo + hi)
+            if not lo < mid < hi:  # adjacent floats: no new level between them
+                self.stopped_reason_ = (
+                    f"the bracket [{lo!r}, {hi!r}] reached floating-point resolution "
+                    f"before rtol={self.rtol:g}")
+                return lo
             if certify(mid, "bisection"):
                 lo = mid
             else:
