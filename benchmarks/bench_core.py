@@ -3,8 +3,10 @@
 For each N it prints the wall time of ``ROACertifier.fit`` (bracket ``[rho_low,
 rho_high] = [0.5, 1]``: a linear system is certified at every level, so the search
 ends at ``rho_high`` after the lower end, the upper end and the confirmation), the
-certified level, the certificate's upper bound of ``sup Vdot/V`` and the exact value
-``lambda_max(M^T P + P M, P)``, with the relative excess of the bound.
+certified level, the chains' upper bound of ``sup Vdot/V``
+(``tail["upper_bound_chains"]``; the reported bound is raised to the limit at the
+origin, here the exact value) and the exact value ``lambda_max(M^T P + P M, P)``,
+with the relative excess of the bound.
 
 Usage::
 
@@ -33,7 +35,9 @@ def run(n, region, seed, n_chains):
     wall = time.perf_counter() - t0
     exact = case.exact(region, cert.certified_rho_ or 1.0)
     res = cert.certificate_
-    bound = res.upper_bound if res is not None else np.nan
+    # the chains' own bound: the reported one is raised to the limit at the origin,
+    # the exact supremum of a linear system, which would hide a miss
+    bound = res.tail.get("upper_bound_chains", res.upper_bound) if res is not None else np.nan
     return dict(N=n, seed=seed, fit_s=wall, rho=cert.certified_rho_, bound=bound,
                 exact=exact, excess=(bound - exact) / abs(exact),
                 valid=bool(bound >= exact), levels=len(cert.history_),

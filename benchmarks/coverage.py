@@ -97,7 +97,11 @@ def clopper_pearson(k, n, level=0.95):
 def synthetic_sample(xi, n, rng):
     """Raw values (n, BLOCK) whose row maxima are exactly GEV(0, 1, xi)."""
     u = rng.uniform(size=(n, BLOCK))
-    raw = gev_ppf(u ** (1.0 / BLOCK), xi, 0.0, 1.0)
+    # each raw value has the law G^(1/BLOCK), so a maximum of BLOCK of them has G
+    # (before session 12: u^(1/BLOCK), raw values G^BLOCK and maxima G^(BLOCK^2), a
+    # GEV of the same shape and endpoint, scale BLOCK^(2 xi): the same coverage
+    # indicators, relative excesses shrunk by that factor)
+    raw = gev_ppf(u ** BLOCK, xi, 0.0, 1.0)
     return raw
 
 
@@ -173,14 +177,16 @@ def synthetic_study(reps, n_gof, n_boot, boot_ns, seed=0, ns=(50, 100, 200),
                     bo_true = order_statistic_bound(x, conf, k=k, tail_exponent=a_true).value
                     t_o = time.perf_counter() - t0
                     if need_fit:
+                        t0 = time.perf_counter()
                         bo_plug = order_statistic_bound(x, conf, k=k,
                                                         tail_exponent=a_plug).value
+                        t_o_plug = time.perf_counter() - t0
                     if "profile" in chosen:
                         add("profile", conf, bp, t_fit + t_p)
                     if "order_stat(true a)" in chosen:
                         add("order_stat(true a)", conf, bo_true, t_o)
                     if "order_stat(plug-in a)" in chosen:
-                        add("order_stat(plug-in a)", conf, bo_plug, t_fit + t_o)
+                        add("order_stat(plug-in a)", conf, bo_plug, t_fit + t_o_plug)
                     if "combined(true a)" in chosen:
                         add("combined(true a)", conf, combined_bound(bp, bo_true, passed, True),
                             t_fit + t_gof + t_p + t_o)

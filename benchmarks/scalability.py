@@ -85,10 +85,17 @@ def run_task(family, pipeline, n, seed):
         cert.fit(case.system, case.V)
         rho = cert.certified_rho_
         res = cert.certificate_
-        bound = res.upper_bound if res is not None else np.nan
+        # the chains' own bound: the reported one is raised to the limit at the
+        # origin, which on a linear system is the exact supremum and hides a miss
+        bound = res.tail.get("upper_bound_chains", res.upper_bound) if res is not None \
+            else np.nan
         exact_sup = case.exact("sublevel", rho if rho > 0 else 1.0)
+        # a level above the exact one is a false certificate, never a success
+        sound = family == "linear" or rho <= exact_level * (1 + 1e-9)
         out.update(level=rho, bound=bound, exact_sup=exact_sup,
-                   certified=bool(rho > 0),
+                   certified=bool(rho > 0 and sound), false_certificate=bool(
+                       rho > 0 and not sound),
+                   core_floor=bool(res.tail.get("core_floor")) if res is not None else None,
                    bound_valid=bool(bound >= exact_sup) if res is not None else None,
                    levels=len(cert.history_),
                    history=cert.history_[["rho", "stage", "status", "upper_bound",
@@ -150,7 +157,8 @@ def launch(family, pipeline, n, seed, budget):
         return dict(base, certified=False, time_s=wall, status=f"failed: {reason}")
     res = json.loads(stdout.strip().splitlines()[-1])
     res["wall_s"] = wall
-    res["status"] = "certified" if res.get("certified") else "not certified"
+    res["status"] = ("FALSE certificate" if res.get("false_certificate") else
+                     "certified" if res.get("certified") else "not certified")
     return res
 
 
