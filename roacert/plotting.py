@@ -59,12 +59,15 @@ def _grid(xlim, ylim, n_grid):
 
 
 def _eval_V(V, pts, chunk=200_000):
-    # a torch module is evaluated where its parameters are (e.g. on a GPU)
+    # a torch module is evaluated where its parameters are (e.g. on a GPU) and in
+    # their dtype (a float32 module refuses float64 input)
     params = V.parameters() if isinstance(V, torch.nn.Module) else iter(())
-    device = next(params, torch.empty(0)).device
+    first = next(params, None)
+    device = first.device if first is not None else torch.device("cpu")
+    dtype = first.dtype if first is not None and first.is_floating_point() else torch.float64
     out = []
     for i in range(0, pts.shape[0], chunk):
-        x = torch.as_tensor(pts[i:i + chunk], dtype=torch.float64, device=device)
+        x = torch.as_tensor(pts[i:i + chunk], dtype=dtype, device=device)
         with torch.no_grad():
             out.append(V(x).detach().cpu().numpy())
     return np.concatenate(out)
@@ -195,8 +198,9 @@ def plot_certified_region(certifier, ax=None, *, dims=(0, 1), origin=None, xlim=
     origin : array-like of shape (dim,), default=None
         A point of the slice; the origin when ``None``.
     xlim, ylim : tuple of float, default=None
-        Window; by default 1.3 times the extent of the certified set along each
-        axis of the slice (or ``(-3, 3)`` if nothing is certified).
+        Window; by default 1.3 times the bounding box of the certified set's
+        section by the slice, about its centre (``base`` plus or minus 3 when the
+        slice holds no certified state).
     n_grid : int, default=200
         Grid points per axis.
     true_roa : callable, default=None
@@ -237,10 +241,14 @@ def plot_certified_region(certifier, ax=None, *, dims=(0, 1), origin=None, xlim=
         raise ValueError(f"origin must have shape ({dim},), got {base.shape}")
     rho = float(certifier.certified_rho_)
     if xlim is None or ylim is None:
-        ext = _extent_along(certifier, (i, j), dim, base)
-        xlim = ((base[i] - 1.3 * ext[0], base[i] + 1.3 * ext[0]) if xlim is None
+        box = _section_box(certifier, (i, j), dim, base)
+        if box is None:  # nothing certified in this slice: a window around base
+            centre, half = base[[i, j]], np.array([3.0, 3.0]) / 1.3
+        else:
+            centre, half = box
+        xlim = ((centre[0] - 1.3 * half[0], centre[0] + 1.3 * half[0]) if xlim is None
                 else xlim)
-        ylim = ((base[j] - 1.3 * ext[1], base[j] + 1.3 * ext[1]) if ylim is None
+        ylim = ((centre[1] - 1.3 * half[1], centre[1] + 1.3 * half[1]) if ylim is None
                 else ylim)
     ax = _axes(ax)
     X, Y = _grid(xlim, ylim, n_grid)
@@ -281,27 +289,39 @@ def plot_certified_region(certifier, ax=None, *, dims=(0, 1), origin=None, xlim=
     return ax
 
 
-def _extent_along(certifier, dims, dim, base=None):
-    """Reach of the certified set from ``base`` along the axes ``dims`` (bisection)."""
+def _section_box(certifier, dims, dim, base, n_directions=72):
+    """Centre and half-widths of the certified set's section by the slice, or None.
+
+    The reach of the set is bisected along ``n_directions`` directions of the
+    slice from an anchor inside it: ``base`` when it is certified, else the point
+    of the slice whose ``dims`` coordinates are 0. None when neither is certified.
+    """
+    i, j = dims
     if certifier.certified_rho_ <= 0:
-        return (3.0, 3.0)
-    base = np.zeros(dim) if base is None else base
-    out = []
-    for k in dims:
-        e = np.zeros(dim)
-        e[k] = 1.0
-        hi = 1.0
-        while certifier.predict(base + np.vstack([hi * e, -hi * e])).any() and hi < 1e6:
-            hi *= 2.0
-        lo = 0.0
-        for _ in range(30):
-            mid = 0.5 * (lo + hi)
-            if certifier.predict(base + np.vstack([mid * e, -mid * e])).any():
-                lo = mid
-            else:
-                hi = mid
-        out.append(max(hi, 1e-12))
-    return tuple(out)
+        return None
+    anchor = np.array(base, dtype=float)
+    if not certifier.predict(anchor[None])[0]:
+        anchor[[i, j]] = 0.0
+        if not certifier.predict(anchor[None])[0]:
+            return None
+    theta = np.linspace(0.0, 2.0 * np.pi, int(n_directions), endpoint=False)
+    D = np.zeros((theta.size, dim))
+    D[:, i], D[:, j] = np.cos(theta), np.sin(theta)
+    hi = np.ones(theta.size)
+    for _ in range(40):  # grow each direction's reach until it leaves the set
+        inside = certifier.predict(anchor + hi[:, None] * D) & (hi < 1e6)
+        if not inside.any():
+            break
+        hi = np.where(inside, 2.0 * hi, hi)
+    lo = np.zeros(theta.size)
+    for _ in range(30):
+        mid = 0.5 * (lo + hi)
+        inside = certifier.predict(anchor + mid[:, None] * D)
+        lo, hi = np.where(inside, mid, lo), np.where(inside, hi, mid)
+    pts = anchor[[i, j]] + hi[:, None] * D[:, [i, j]]
+    low = np.minimum(pts.min(axis=0), anchor[[i, j]])
+    high = np.maximum(pts.max(axis=0), anchor[[i, j]])
+    return 0.5 * (low + high), np.maximum(0.5 * (high - low), 1e-12)
 
 
 def plot_projection(states, ax=None, *, dims=(0, 1), values=None, counterexamples=None,
@@ -524,7 +544,9 @@ def plot_tail_density(maxima, estimator=None, ax=None, *, bins="auto", threshold
         Passed to :meth:`matplotlib.axes.Axes.hist`.
     threshold : float or None, default=0.0
         Certification threshold drawn as a dotted line (a level is certified when
-        the bound lies below it); ``None`` draws none.
+        the bound lies below it); ``None`` draws none. A threshold more than three
+        spans of the data away would squash the plot: it is named in the legend
+        ("off scale") instead of drawn.
 
     Returns
     -------
@@ -542,11 +564,19 @@ def plot_tail_density(maxima, estimator=None, ax=None, *, bins="auto", threshold
     grid = np.linspace(x.min() - 0.1 * np.ptp(x), right, 400)
     ax.plot(grid - c, np.exp(gev_logpdf(grid, est.shape_, est.loc_, est.scale_)),
             color="tab:blue", lw=1.5, label="fitted GEV density")
-    _mark_bounds(ax, est, "v", threshold if _in_view(threshold, x, est) else None, c)
+    _mark_bounds(ax, est, "v", _threshold_in_view(ax, threshold, x, est), c)
     ax.set_xlabel(_shifted("block maximum", c))
     ax.set_ylabel("density")
     ax.legend(fontsize=7, loc="upper left")
     return ax
+
+
+def _threshold_in_view(ax, threshold, x, est):
+    """The threshold to draw, or None; one off the scale is named in the legend."""
+    if threshold is None or _in_view(threshold, x, est):
+        return threshold
+    ax.plot([], [], " ", label=f"threshold {threshold:g}: off scale (not drawn)")
+    return None
 
 
 def _in_view(threshold, x, est):
@@ -577,7 +607,8 @@ def plot_return_level(maxima, estimator=None, ax=None, *, n_boot=200, band=0.95,
     random_state : int or None, default=0
         Seed of the bootstrap.
     threshold : float or None, default=0.0
-        Certification threshold drawn as a dotted line; ``None`` draws none.
+        Certification threshold drawn as a dotted line; ``None`` draws none; one
+        more than three spans of the data away is named in the legend instead.
 
     Returns
     -------
@@ -614,7 +645,7 @@ def plot_return_level(maxima, estimator=None, ax=None, *, n_boot=200, band=0.95,
             label="fitted return level")
     ax.plot(1.0 / (1.0 - _plotting_positions(n)), x - c, "o", color="k", ms=3,
             label="block maxima")
-    _mark_bounds(ax, est, "h", threshold if _in_view(threshold, x, est) else None, c)
+    _mark_bounds(ax, est, "h", _threshold_in_view(ax, threshold, x, est), c)
     ax.set_xscale("log")
     ax.set_xlabel("return period T (blocks)")
     ax.set_ylabel(_shifted("return level", c))
@@ -682,8 +713,15 @@ def plot_endpoint_profile(maxima, estimator=None, ax=None, *, confidence=None, n
         raise ValueError(f"confidence must lie in (0, 1), got {conf!r}")
     crit = float(stats.chi2.ppf(max(1.0 - 2.0 * (1.0 - conf), 0.0), 1))
     spread = np.ptp(x)
-    marks = [v - x.max() for v in (getattr(est, "endpoint_", np.nan),
-                                   getattr(est, "bound_profile_", np.nan),
+    # the profile bound at the confidence of the cut drawn: the estimator's own, or
+    # the requested one recomputed (else the line would not sit where the curve
+    # crosses the cut)
+    bound_profile = getattr(est, "bound_profile_", np.nan)
+    if confidence is not None and not np.isclose(conf, getattr(est, "confidence", np.nan)):
+        from roacert.tail import profile_endpoint_bound
+
+        bound_profile = profile_endpoint_bound(x, conf).value
+    marks = [v - x.max() for v in (getattr(est, "endpoint_", np.nan), bound_profile,
                                    getattr(est, "upper_bound_", np.nan))]
     marks = [g for g in marks if np.isfinite(g) and g > 0]
     lo = min([1e-4 * spread] + [0.2 * g for g in marks])
@@ -697,7 +735,7 @@ def plot_endpoint_profile(maxima, estimator=None, ax=None, *, confidence=None, n
         ax.axhline(dev_gumbel, color="0.5", ls="--", lw=0.8, label="Gumbel fit (xi = 0)")
     for value, color, ls, name in (
             (getattr(est, "endpoint_", np.nan), _ENDPOINT_COLOR, "--", "endpoint estimate"),
-            (getattr(est, "bound_profile_", np.nan), _BOUND_COLOR, "-", "profile bound")):
+            (bound_profile, _BOUND_COLOR, "-", f"profile bound at {conf:g}")):
         if np.isfinite(value) and value > x.max():
             ax.axvline(value - x.max(), color=color, ls=ls, lw=1.2,
                        label=f"{name} {value:.4g}")
@@ -839,7 +877,7 @@ def plot_bisection(history, ax=None, *, annotate=True, zoom="auto"):
     ax.set_xlabel(r"level $\rho$")
     ax.set_ylabel("monitored quantity")
     ax.legend(fontsize=7, loc="upper left")
-    window = _zoom_window(history, zoom)
+    window = _zoom_window(history, zoom, certified_rho)
     if window is not None:
         inset = ax.inset_axes(_emptiest_corner(ax, history))
         _draw_levels(inset, history, certified_rho, annotate)
@@ -875,12 +913,14 @@ def _emptiest_corner(ax, history):
     return min(corners, key=hidden)
 
 
-def _zoom_window(history, zoom):
+def _zoom_window(history, zoom, certified_rho=None):
     """``((x0, x1), (y0, y1))`` around the search's final bracket, or None.
 
-    The bracket is the largest certified level and the smallest level above it
-    that was not certified; the window spans 3.5 bracket widths below it and
-    one above, and the values of the levels inside it (and zero).
+    The bracket is the certified level (``certified_rho`` when given: the level a
+    confirmation stepped down to; else the largest certified one) and the
+    smallest level above it that was not certified; the window spans 3.5 bracket
+    widths below it and one above, and the values of the levels inside it (and
+    zero).
     """
     if zoom is False:
         return None
@@ -888,7 +928,7 @@ def _zoom_window(history, zoom):
     ok = (history["status"] == "certified").to_numpy()
     if not ok.any() or ok.all():
         return None
-    best = rho[ok].max()
+    best = float(certified_rho) if certified_rho else rho[ok].max()
     above = rho[~ok & (rho > best)]
     if not above.size:
         return None

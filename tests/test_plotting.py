@@ -124,6 +124,51 @@ def test_certified_region_boundary_is_the_level_set_not_a_staircase(vdp_cert):
     assert np.max(np.abs(v / cert.certified_rho_ - 1.0)) < 0.01
 
 
+def test_default_window_holds_a_tilted_certified_set():
+    # a strongly tilted ellipse: along each axis the boundary is at 0.41 of the
+    # set's projected half-width, so 1.3 times the axis reach cut off 42% of it
+    from roacert.systems import ODESystem
+
+    system = ODESystem(lambda x: -x + (x ** 2).sum(1, keepdim=True) * x, dim=2)
+    V = QuadraticLyapunov(np.array([[1.0, 0.9], [0.9, 1.0]]))
+    cert = ROACertifier(sampler=LangevinSampler(n_chains=128, n_steps=60, n_polish_steps=60),
+                        search=BisectionSearch(initial_level=0.05, rtol=0.05),
+                        random_state=0).fit(system, V)
+    assert cert.certified_rho_ > 0
+    ax = plotting.plot_certified_region(cert, n_grid=40)
+    (x0, x1), (y0, y1) = ax.get_xlim(), ax.get_ylim()
+    g = np.linspace(-2, 2, 201)
+    X = np.array([(a, b) for a in g for b in g])
+    inside = X[cert.predict(X)]
+    assert inside.size
+    assert x0 < inside[:, 0].min() and inside[:, 0].max() < x1
+    assert y0 < inside[:, 1].min() and inside[:, 1].max() < y1
+    # and the window is not much larger than 1.3 times the set
+    assert x1 - x0 < 1.4 * np.ptp(inside[:, 0])
+
+
+def test_default_window_finds_the_set_from_a_point_outside_it(vdp_cert):
+    cert, _ = vdp_cert
+    ax = plotting.plot_certified_region(cert, origin=(2.5, 0.0))
+    (x0, x1), (y0, y1) = ax.get_xlim(), ax.get_ylim()
+    # before: a window 2e-9 wide around (2.5, 0); now the set's box around the origin
+    assert x0 < -1.0 < 1.0 < x1 and y0 < -1.0 < 1.0 < y1
+
+
+def test_level_set_of_a_float32_module():
+    class Net(torch.nn.Module):
+        def __init__(self):
+            super().__init__()
+            self.lin = torch.nn.Linear(2, 2, bias=False)
+
+        def forward(self, x):
+            return (self.lin(x) ** 2).sum(1)
+
+    net = Net()  # float32 parameters: before, it was evaluated on float64 states
+    ax = plotting.plot_level_set_2d(net, 1.0, n_grid=30)
+    assert isinstance(ax, Axes)
+
+
 def test_radial_ratio_is_predict(vdp_cert):
     cert, V = vdp_cert
     X = np.random.default_rng(0).uniform(-3, 3, size=(500, 2))
@@ -266,17 +311,33 @@ def test_return_level_flattens_at_endpoint(maxima, est):
     assert len(plotting.plot_return_level(maxima, est, n_boot=0).collections) == 0
 
 
-def test_endpoint_profile_crosses_cut_at_profile_bound(maxima, est):
-    ax = plotting.plot_endpoint_profile(maxima, est)
+@pytest.mark.parametrize("confidence", [None, 0.9])
+def test_endpoint_profile_crosses_cut_at_profile_bound(maxima, est, confidence):
+    ax = plotting.plot_endpoint_profile(maxima, est, confidence=confidence)
     curve = [ln for ln in ax.lines if ln.get_label() == "profile deviance"][0]
     gaps, dev = curve.get_xdata(), curve.get_ydata()
     crit = [ln for ln in ax.lines if ln.get_label().startswith("cut at")][0].get_ydata()[0]
-    bound = profile_endpoint_bound(maxima, est.confidence).value
+    conf = est.confidence if confidence is None else confidence
+    bound = profile_endpoint_bound(maxima, conf).value
     assert np.isfinite(bound)
-    # the deviance crosses the cut where the profile bound lies
+    # the deviance crosses the cut where the profile bound lies, and the bound's line
+    # is drawn there (with another confidence than the estimator's too: before, the
+    # line stayed at the estimator's bound)
     g_cross = np.interp(crit, dev[np.argmin(dev):], gaps[np.argmin(dev):])
     assert g_cross == pytest.approx(bound - maxima.max(), rel=0.05)
+    line = [ln for ln in ax.lines if ln.get_label().startswith("profile bound")][0]
+    assert line.get_xdata()[0] == pytest.approx(bound - maxima.max())
     assert np.nanmin(dev) == pytest.approx(0.0, abs=1e-3)  # at the MLE
+
+
+def test_an_off_scale_threshold_is_named_not_silently_dropped():
+    x = -10.0 + 0.1 * gev_rvs(-0.5, 0.0, 1.0, size=60, random_state=2)
+    e = GEVTailEstimator(random_state=0, n_gof_bootstrap=19).fit(x)
+    for draw in (plotting.plot_tail_density, plotting.plot_return_level):
+        labels = _labels(draw(x, e, threshold=0.0))
+        assert "threshold 0: off scale (not drawn)" in labels
+        assert not any(lab.startswith("threshold 0: off") for lab in
+                       _labels(draw(x, e, threshold=None)))
 
 
 def test_tail_diagnostics_grid(maxima, est):

@@ -23,13 +23,13 @@ def lie_derivative(system, V, x, create_graph=False, return_grad=False):
     V : callable
         Maps a ``(batch, dim)`` tensor to a ``(batch,)`` tensor.
     x : torch.Tensor of shape (batch, dim)
-        States. If ``x`` requires grad it is used as it is, so the results stay
-        connected to whatever ``x`` was computed from; otherwise a leaf copy
-        requiring grad is made.
+        States. If ``x`` requires grad it is used as it is (with ``create_graph``
+        the results stay connected to whatever ``x`` was computed from); otherwise
+        a leaf copy requiring grad is made.
     create_graph : bool, default=False
-        Keep the graph of ``grad V`` so that ``vdot`` can itself be
-        differentiated (with respect to ``x`` or to parameters of ``V``). Set
-        it whenever a gradient of ``vdot`` is needed.
+        Keep the graph so that ``v`` and ``vdot`` can themselves be differentiated
+        (with respect to ``x`` or to parameters of ``V`` or ``f``). Set it whenever
+        a gradient of them is needed: without it every result is detached.
     return_grad : bool, default=False
         Also return ``grad V(x)`` (the sampler uses it as the normal of the
         level set).
@@ -39,8 +39,7 @@ def lie_derivative(system, V, x, create_graph=False, return_grad=False):
     v : torch.Tensor of shape (batch,)
         ``V(x)``.
     vdot : torch.Tensor of shape (batch,)
-        ``dV/dt = grad V(x) . f(x)``. Without ``create_graph`` the ``grad V``
-        factor is detached (``f(x)`` still carries its graph if ``x`` had one).
+        ``dV/dt = grad V(x) . f(x)``. Detached unless ``create_graph``.
     grad_v : torch.Tensor of shape (batch, dim)
         ``grad V(x)``, only when ``return_grad`` is True.
 
