@@ -1046,11 +1046,11 @@ class ROACertifier(BaseEstimator):
         if not np.all(np.isfinite(X)):
             row = int(np.nonzero(~np.isfinite(X).all(axis=1))[0][0])
             raise ValueError(f"X must be finite; row {row} is {X[row].tolist()}")
+        if self.certified_rho_ <= 0:  # nothing certified, the origin neither
+            return np.full(X.shape[0], np.inf)
         dtype = _dtype_of(self.sampler_)
         y = torch.as_tensor(X, dtype=dtype)
         r = torch.linalg.vector_norm(y, dim=1)
-        if self.certified_rho_ <= 0:  # nothing certified, the origin neither
-            return np.full(X.shape[0], np.inf)
         nz = r > 0
         ratio = torch.where(nz, torch.inf, 0.0).to(torch.float64)
         if not torch.any(nz):
