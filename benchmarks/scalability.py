@@ -91,7 +91,7 @@ def run_task(family, pipeline, n, seed):
             else np.nan
         exact_sup = case.exact("sublevel", rho if rho > 0 else 1.0)
         # a level above the exact one is a false certificate, never a success
-        sound = family == "linear" or rho <= exact_level * (1 + 1e-9)
+        sound = rho <= exact_level * (1 + 1e-9)  # exact_level is inf for linear rows
         out.update(level=rho, bound=bound, exact_sup=exact_sup,
                    certified=bool(rho > 0 and sound), false_certificate=bool(
                        rho > 0 and not sound),

@@ -372,10 +372,14 @@ class ROACertifier(BaseEstimator):
     candidate not twice differentiable at 0, or ``dim > 256`` without
     ``V.hessian_at_origin()``) nothing covers the core, which is then not small
     (for ``V = |x|^4`` a ball of 3% of the level's radius): such levels are
-    inconclusive, never certified (a counterexample still rejects them). Parts of
-    ``{V <= rho}`` away from the origin's star-shaped component (a separate ring
-    of low ``V``) are neither searched nor certified; :meth:`predict` accepts
-    only that component and never a state with ``V > rho``.
+    inconclusive, never certified (a counterexample still rejects them), and
+    :meth:`fit` returns 0 without searching. Parts of ``{V <= rho}`` away from the
+    origin's star-shaped component (a separate ring of low ``V``) are neither
+    searched nor certified. :meth:`predict` accepts a state when the first
+    crossing of ``V = rho`` on its ray, found on a 48-point grid and refined by
+    bisection, lies beyond it, and never a state with ``V > rho``: a thin
+    excursion of ``V`` above ``rho`` that the grid steps over hides a nearer
+    crossing, and the accepted set then reaches past the star-shaped component.
 
     A fitted certifier keeps a reference to ``V`` (:meth:`predict` evaluates it),
     so it pickles only when ``V`` does (a lambda does not); :meth:`to_dict` is the
@@ -817,8 +821,9 @@ class ROACertifier(BaseEstimator):
                 "V's Hessian at the origin is not positive definite (or not available: "
                 "dim > 256 without V.hessian_at_origin()), so no level can be certified: "
                 "the chains do not sample the core {V < 1e-6 rho}, and only the "
-                "linearization of a locally quadratic V covers it. Levels can still be "
-                "rejected by counterexamples.", RuntimeWarning, stacklevel=3)
+                "linearization of a locally quadratic V covers it. fit returns 0 without "
+                "searching; certify_level can still reject a level by a counterexample.",
+                RuntimeWarning, stacklevel=3)
         return steps, dim, geometry
 
     def certify_level(self, system, V, rho, random_state=None):
@@ -897,6 +902,17 @@ class ROACertifier(BaseEstimator):
 
         self.confirmed_ = False
         self.stopped_reason_ = "converged"
+        if self.region == "sublevel" and geometry.core_rate is None:
+            # no level can be certified (warned in _prepare): the search would only
+            # sample levels bound to be inconclusive
+            self.stopped_reason_ = (
+                "not searched: V's Hessian at the origin is not positive definite (or "
+                "not available), so nothing covers the core {V < 1e-6 rho} and no level "
+                "can be certified; certify_level still looks for counterexamples")
+            self.history_ = pd.DataFrame()
+            self.fit_time_ = time.perf_counter() - t_start
+            self.certified_rho_, self.certificate_ = 0.0, None
+            return self
         try:
             try:
                 rho = self.search_.run(certify)
@@ -963,21 +979,18 @@ class ROACertifier(BaseEstimator):
             return rho, self._last_certified(rho), (
                 f"max_time={self.max_time:g} s spent before the confirmation run: the "
                 "level was certified once by the search and not confirmed by a fresh run")
-        ceiling = min(min(r.rho for r in confirm_runs),
-                      min((r.rho for r in self.results_ if r.status == "rejected"),
-                          default=np.inf))
-        levels = [r.rho for r in self.results_ if r.certified and r.rho < ceiling]
-        kept = max(levels) if levels else 0.0
+        kept = self._best_certified(below=min(r.rho for r in confirm_runs))
         tried = ", ".join(f"{r.rho:.6g} {r.status}" for r in confirm_runs)
-        return kept, self._last_certified(kept) if kept > 0 else None, (
+        return kept, self._last_certified(kept), (
             f"max_time={self.max_time:g} s spent during the confirmation run ({tried}): "
             f"the level is the largest certified by the search below those, not confirmed "
             "by a fresh run")
 
-    def _best_certified(self):
+    def _best_certified(self, below=np.inf):
         # largest certified level below every level refuted by a counterexample
-        refuted = min((r.rho for r in self.results_ if r.status == "rejected"),
-                      default=np.inf)
+        # (and below ``below``)
+        refuted = min(min((r.rho for r in self.results_ if r.status == "rejected"),
+                          default=np.inf), below)
         levels = [r.rho for r in self.results_ if r.certified and r.rho < refuted]
         return max(levels) if levels else 0.0
 

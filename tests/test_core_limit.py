@@ -112,3 +112,14 @@ def test_a_core_no_linearization_covers_is_not_certified():
     assert "Hessian at the origin is not positive definite" in res.reason
     assert res.upper_bound < 0  # the chains' bound, outside the core, is negative
     assert np.isnan(res.tail["core_rate"])
+
+
+def test_fit_does_not_search_when_no_level_can_be_certified():
+    system = ODESystem(lambda x: -x, dim=2)
+    cert = ROACertifier(sampler=LangevinSampler(n_chains=128, n_steps=30, n_polish_steps=30),
+                        random_state=0)
+    with pytest.warns(RuntimeWarning, match="no level can be certified"):
+        cert.fit(system, lambda x: (x ** 2).sum(1) ** 2)
+    assert cert.certified_rho_ == 0.0 and cert.results_ == []
+    assert "not searched" in cert.stopped_reason_
+    assert not cert.predict([[0.0, 0.0], [0.1, 0.0]]).any()

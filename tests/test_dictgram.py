@@ -105,4 +105,7 @@ def test_gram_matrix_edits_reach_every_reader(vdp):
     D.Q_ = D.Q_ * 2
     assert float(D(x)) == pytest.approx(2 * v0)
     np.testing.assert_allclose(D.hessian_at_origin(), 2 * h0)
-    assert float(pickle.loads(pickle.dumps(D))(x)) == pytest.approx(2 * v0)
+    D2 = pickle.loads(pickle.dumps(D))
+    assert float(D2(x)) == pytest.approx(2 * v0)
+    with pytest.raises(ValueError, match="read-only"):  # a pickle too
+        D2.Q_ *= 2

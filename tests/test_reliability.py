@@ -363,9 +363,12 @@ def test_a_tail_estimator_without_confidence_is_refused_before_any_level():
 
 
 class _ScriptedSampler(LangevinSampler):
-    """Chains of the real sampler; the ``refute_at``-th call (0-based) returns a planted
-    counterexample after sleeping ``sleep`` seconds (a confirmation run that ends the
-    budget)."""
+    """Chains of the real sampler on a fake clock: each call advances it by 0.01 s; the
+    ``refute_at``-th call (0-based) returns a planted counterexample and advances it by
+    ``sleep`` seconds (a confirmation run that ends the budget)."""
+
+    clock = {"t": 0.0}
+    calls = 0
 
     def __init__(self, n_chains=256, n_steps=60, n_polish_steps=60, random_state=None,
                  refute_at=1, sleep=0.0):
@@ -378,8 +381,9 @@ class _ScriptedSampler(LangevinSampler):
         calls = _ScriptedSampler.calls
         _ScriptedSampler.calls += 1
         res = super().sample(region, **kwargs)
+        _ScriptedSampler.clock["t"] += 0.01
         if calls == self.refute_at:
-            time.sleep(self.sleep)
+            _ScriptedSampler.clock["t"] += self.sleep
             x = np.array([0.1, 0.0])
             res = type(res)(**{**vars(res), "counterexample": x, "max_observed": 1.0})
         return res
@@ -399,8 +403,15 @@ class _OneLevel(BisectionSearch):
     (99, 0.0, 0.5),   # no confirmation run fails: confirmed
 ])
 def test_a_level_refuted_by_its_confirmation_is_not_kept_when_the_budget_ends(
-        refute_at, sleep, expected):
-    _ScriptedSampler.calls = 0
+        refute_at, sleep, expected, monkeypatch):
+    import types
+
+    import roacert._certifier as certifier_module
+
+    # the budget runs on the sampler's fake clock, not on this machine's speed
+    _ScriptedSampler.calls, _ScriptedSampler.clock["t"] = 0, 0.0
+    monkeypatch.setattr(certifier_module, "time", types.SimpleNamespace(
+        perf_counter=lambda: _ScriptedSampler.clock["t"]))
     cert = ROACertifier(sampler=_ScriptedSampler(refute_at=refute_at, sleep=sleep),
                         search=_OneLevel(), max_time=1.0, random_state=0).fit(STABLE, V2)
     assert cert.certified_rho_ == expected

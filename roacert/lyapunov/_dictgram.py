@@ -515,8 +515,7 @@ class DictGramLyapunov(BaseEstimator):
             # the values V takes from now on, read-only like the fitted one
             self._Q_cache = cache = _TensorCache(self.Q_)
             self.Q_ = cache.array
-            self._set_tree(*_monomial_tree(self.dim_, self.degree)[1:])
-        elif len(getattr(self, "_tree", ())) != 3:  # a pickle of an older version
+        if len(getattr(self, "_tree", ())) != 3:  # a pickle of an older version
             self._set_tree(*_monomial_tree(self.dim_, self.degree)[1:])
         parent, last, blocks = self._tree
         z = _monomials(x, parent.get(x), last.get(x), blocks)

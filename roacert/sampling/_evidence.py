@@ -10,8 +10,9 @@ __all__ = ["coverage_evidence"]
 
 # Thresholds of the human-readable warning (see `coverage_evidence`).
 MIN_CHAINS = 100
-# the order-statistic bound reads the top 10 block maxima (default k): with fewer
-# chains at the highest maximum it covers only if their values are concentrated
+# the order-statistic bound reads the top k block maxima (default_k: 10 from 100
+# blocks up): with fewer chains at the highest maximum it covers only if their values
+# are concentrated; this threshold applies when the number of blocks is not known
 MIN_TOP_HITS = 10
 MAX_UNSEEN_MASS = 0.1
 
@@ -95,9 +96,9 @@ def coverage_evidence(sample, manifold_dim, rel_tol=1e-3, delta=1e-4, fitted_sha
     None of this proves that the chains found the global maximum: a thin region
     no chain visits leaves no trace in any of these numbers. They only flag the
     visible symptoms of poor coverage. The warning is raised when there are fewer
-    than 100 chains, fewer than 10 chains at the highest maximum (the top of the
-    sampled law rests on a handful of chains, fewer than the 10 block maxima the
-    default bound reads), a Good-Turing unseen mass above
+    than 100 chains, fewer chains at the highest maximum than the ``k`` block maxima
+    the default bound reads (``default_k(n_blocks)``: 10 from 100 blocks; 10 when
+    ``n_blocks`` is not given), a Good-Turing unseen mass above
     0.1, start rays where ``V`` is not increasing (not star-shaped), or a fitted
     shape clearly above ``-2/(d+1)`` (by more than ``2 / sqrt(k)``, a rough
     standard error with ``k`` the number of values fitted): a tail heavier than a
@@ -137,10 +138,14 @@ def coverage_evidence(sample, manifold_dim, rel_tol=1e-3, delta=1e-4, fitted_sha
     else:
         if n < MIN_CHAINS:
             warnings.append(f"only {n} independent chain(s) (< {MIN_CHAINS})")
-        if evidence["top_hits"] < MIN_TOP_HITS:
+        # the default bound reads default_k(n_blocks) block maxima (10 from 100 blocks)
+        from roacert.tail._bounds import default_k
+
+        k_top = default_k(n_blocks) if n_blocks else MIN_TOP_HITS
+        if evidence["top_hits"] < k_top:
             warnings.append(
                 f"only {evidence['top_hits']} chain(s) reached the highest maximum (fewer "
-                f"than the {MIN_TOP_HITS} block maxima the bound reads: it covers only if "
+                f"than the {k_top} block maxima the bound reads: it covers only if "
                 "their values are concentrated at it)")
         if evidence["unseen_mass"] > MAX_UNSEEN_MASS:
             warnings.append(

@@ -40,6 +40,9 @@ class _TensorCache:
 
     def __setstate__(self, state):
         self.__dict__.update({"dtype": None, **state})  # pickles from before dtype
+        # pickle rebuilds the array writable: read-only again, so that a cached
+        # tensor can never go stale
+        self.array.setflags(write=False)
 
     def __getstate__(self):
         # Tensors on a GPU do not travel well through pickle; rebuild them lazily.

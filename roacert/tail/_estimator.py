@@ -39,7 +39,8 @@ class GEVTailEstimator(DensityMixin, BaseEstimator):
     method : {"combined", "profile", "order_statistic", "bootstrap"}, \
             default="combined"
         How ``upper_bound_`` is computed: ``"profile"`` likelihood of the endpoint
-        (under-covers for ``-1 <= xi <= -1/2``: 0.93-0.98 at a nominal 0.99, see
+        (under-covers: 0.93-0.98 at a nominal 0.99 for ``xi`` in {-0.7, -1}, below
+        0.9 at a nominal 0.9 for ``xi >= -1``; see
         :func:`~roacert.tail.profile_endpoint_bound`; not for certificates),
         ``"order_statistic"`` bound from the ``k`` largest maxima, ``"combined"``:
         with a structural tail exponent (from ``dimension`` or ``tail_exponent``)
@@ -148,7 +149,9 @@ class GEVTailEstimator(DensityMixin, BaseEstimator):
     Assumed: the block maxima are independent (each chain contributes one value; see
     :class:`BlockMaxima`) and identically distributed, approximately GEV with
     ``xi <= 0``; the goodness-of-fit test is evidence for the GEV part, not proof.
-    Proved by construction: ``upper_bound_`` is never below the sample maximum, the
+    Proved by construction: ``upper_bound_`` is never below the sample maximum (but
+    for ``method="bootstrap"``, whose bound can fall below it at low confidence: the
+    certifier then leaves the level inconclusive, its bound below a value seen), the
     profile bound is never below ``endpoint_``, non-finite input and fewer than 10
     maxima never give a finite bound, and atoms (zero spread, a tied maximum, fewer
     than 10 distinct values) give a finite bound only through the order-statistic
@@ -380,9 +383,7 @@ class GEVTailEstimator(DensityMixin, BaseEstimator):
                                                  random_state=seed_boot)]
         if bounds:
             best = max(bounds, key=lambda b: b.value)
-            # the endpoint is at least every value seen: the percentile bootstrap can
-            # fall below the sample maximum at low confidence, the others cannot
-            self.upper_bound_ = max(float(best.value), float(np.max(x)))
+            self.upper_bound_ = float(best.value)
             self.bound_method_ = best.method
         else:
             self.upper_bound_ = math.inf
