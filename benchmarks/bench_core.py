@@ -37,7 +37,7 @@ def run(n, region, seed, n_chains):
     res = cert.certificate_
     # the chains' own bound: the reported one is raised to the limit at the origin,
     # the exact supremum of a linear system, which would hide a miss
-    bound = res.tail.get("upper_bound_chains", res.upper_bound) if res is not None else np.nan
+    bound = res.upper_bound_chains if res is not None else np.nan
     return dict(N=n, seed=seed, fit_s=wall, rho=cert.certified_rho_, bound=bound,
                 exact=exact, excess=(bound - exact) / abs(exact),
                 valid=bool(bound >= exact), levels=len(cert.history_),

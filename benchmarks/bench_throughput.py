@@ -379,8 +379,7 @@ def full_fit(args):
             res = cert.certificate_
             # the chains' own bound (the reported one is raised to the limit at the
             # origin, here the exact supremum, which would hide a miss)
-            bound = res.tail.get("upper_bound_chains", res.upper_bound) if res is not None \
-                else np.nan
+            bound = res.upper_bound_chains if res is not None else np.nan
             exact = case.ratio_max
             print(f"{n:>5} {dname:>7} {looks:>5} {r:>3} {wall:>8.1f} "
                   f"{cert.certified_rho_:>5.3g} {bound:>13.8g} {exact:>13.8g} "

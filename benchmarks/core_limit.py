@@ -63,7 +63,7 @@ def main(argv=None):
                 t0 = time.perf_counter()
                 res = ROACertifier(sampler=LangevinSampler(n_chains=512),
                                    random_state=seed).certify_level(f, V, rho)
-                chains = res.tail.get("upper_bound_chains", res.upper_bound)
+                chains = res.upper_bound_chains
                 below_sup += chains < rate
                 below_obs += chains < res.max_observed
                 statuses[res.status] = statuses.get(res.status, 0) + 1

@@ -357,7 +357,7 @@ def e2e_study(quick, seeds):
             dt = time.perf_counter() - t0
             res.append((lr, exact, dt))
         # the chains' bound, before the exact floor at the limit at the origin
-        chains = [lr.tail.get("upper_bound_chains", lr.upper_bound) for lr, _, _ in res]
+        chains = [lr.upper_bound_chains for lr, _, _ in res]
         valid = [b >= ex for b, (lr, ex, _) in zip(chains, res, strict=True)
                  if lr.status != "rejected"]
         exc = [(b - ex) / abs(ex) for b, (_, ex, _) in zip(chains, res, strict=True)

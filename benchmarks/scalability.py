@@ -87,8 +87,7 @@ def run_task(family, pipeline, n, seed):
         res = cert.certificate_
         # the chains' own bound: the reported one is raised to the limit at the
         # origin, which on a linear system is the exact supremum and hides a miss
-        bound = res.tail.get("upper_bound_chains", res.upper_bound) if res is not None \
-            else np.nan
+        bound = res.upper_bound_chains if res is not None else np.nan
         exact_sup = case.exact("sublevel", rho if rho > 0 else 1.0)
         # a level above the exact one is a false certificate, never a success
         sound = rho <= exact_level * (1 + 1e-9)  # exact_level is inf for linear rows

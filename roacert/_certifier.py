@@ -150,6 +150,16 @@ class LevelResult:
         """True when the status is ``"certified"``."""
         return self.status == "certified"
 
+    @property
+    def upper_bound_chains(self):
+        """The chains' own bound, before the floor at the limit at the origin.
+
+        ``upper_bound`` is raised to ``core_rate`` where this lies below it (a
+        lower bound of the supremum, exact at the origin): judge the statistics
+        by this one. ``upper_bound`` when the level has no tail fit (rejected).
+        """
+        return float(self.tail.get("upper_bound_chains", self.upper_bound))
+
     def to_record(self):
         """Flat dict for one row of :attr:`ROACertifier.history_`.
 

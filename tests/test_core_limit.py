@@ -40,7 +40,7 @@ def test_the_bound_is_never_below_the_limit_at_the_origin(rho):
         res = cert.certify_level(DAMPED, QuadraticLyapunov(P), rho)
         assert res.tail["core_rate"] == pytest.approx(RATE, rel=1e-12)
         assert res.upper_bound >= res.tail["core_rate"]
-        assert res.upper_bound >= res.tail["upper_bound_chains"]
+        assert res.upper_bound >= res.tail["upper_bound_chains"] == res.upper_bound_chains
         assert res.tail["core_floor"] == (res.tail["upper_bound_chains"] < RATE)
         below = res.tail["upper_bound_chains"] < res.max_observed
         assert res.status == ("inconclusive" if below else "certified"), res.reason
