@@ -194,11 +194,9 @@ def _update_hash(h, obj, depth=0, seen=None):
         h.update(obj.__qualname__.encode())
         # a function met again (recursion, a helper used twice) is hashed once;
         # again only where it is now less deep, so more of it fits under the limit
-        first = seen.get(id(obj))
-        if first is not None and first[1] <= depth:
+        if not _first_visit(seen, obj, depth):
             h.update(b"<seen>")
             return
-        seen[id(obj)] = (obj, depth)
         if inspect.ismethod(obj):
             _update_hash(h, obj.__func__, depth, seen)
             h.update(b"bound to")
@@ -238,6 +236,15 @@ def _update_hash(h, obj, depth=0, seen=None):
         h.update(_stable_text(repr(obj)).encode())
 
 
+def _first_visit(seen, obj, depth):
+    """Whether to hash ``obj`` now: not seen yet, or seen only deeper (recorded)."""
+    first = seen.get(id(obj))
+    if first is not None and first[1] <= depth:
+        return False
+    seen[id(obj)] = (obj, depth)
+    return True
+
+
 def _class_name(obj):
     return f"{type(obj).__module__}.{type(obj).__qualname__}"
 
@@ -270,11 +277,9 @@ def _update_user_classes(h, obj, depth, seen):
         root = (getattr(cls, "__module__", None) or "").split(".")[0]
         if root in _LIBRARY_ROOTS:
             continue
-        first = seen.get(id(cls))
-        if first is not None and first[1] <= depth:
+        if not _first_visit(seen, cls, depth):
             h.update(b"<seen class>")
             continue
-        seen[id(cls)] = (cls, depth)
         h.update(b"class ")
         _update_hash(h, cls, depth + 1, seen)
 

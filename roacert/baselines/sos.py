@@ -41,6 +41,7 @@ from roacert.exceptions import (
     RoacertError,
     SystemShapeError,
 )
+from roacert.systems._base import _overrides_call
 
 __all__ = [
     "vector_field_polynomial",
@@ -159,7 +160,7 @@ def _check_not_overridden(obj, classes, what):
     polynomial form of the parent would be about another function.
     """
     for cls in classes:
-        if isinstance(obj, cls) and type(obj).__call__ is not cls.__call__:
+        if isinstance(obj, cls) and _overrides_call(obj, cls):
             raise SystemShapeError(
                 f"{type(obj).__name__} overrides {cls.__name__}.__call__, so its "
                 f"parameters need not describe {what}.")

@@ -7,7 +7,7 @@ import scipy.linalg
 
 from roacert.exceptions import NotPositiveDefiniteError, SystemShapeError
 from roacert.lyapunov._lyapunov_equation import schur_eigenvalues, solve_continuous_lyapunov
-from roacert.systems._base import _TensorCache
+from roacert.systems._base import _overrides_call, _TensorCache
 from roacert.systems._checks import (
     check_equilibrium,
     check_hurwitz_eigenvalues,
@@ -96,7 +96,7 @@ class QuadraticLyapunov:
         -------
         P : ndarray of shape (dim, dim) or None
         """
-        if type(self).__call__ is not QuadraticLyapunov.__call__:
+        if _overrides_call(self, QuadraticLyapunov):
             return None
         return self.P
 

@@ -8,6 +8,15 @@ import torch
 __all__ = ["ODESystem"]
 
 
+def _overrides_call(obj, cls):
+    """Whether ``obj``'s class overrides ``cls.__call__``.
+
+    Its stored parameters then need not describe what it computes, so no closed
+    form of ``cls`` (a matrix, a quadratic form, a polynomial) may stand for it.
+    """
+    return type(obj).__call__ is not cls.__call__
+
+
 class _TensorCache:
     """Torch copies of a numpy array, one per ``(dtype, device)``.
 

@@ -6,7 +6,7 @@ import numpy as np
 from sklearn.utils import check_random_state
 
 from roacert.exceptions import SystemShapeError
-from roacert.systems._base import _TensorCache
+from roacert.systems._base import _overrides_call, _TensorCache
 
 __all__ = ["LinearSystem"]
 
@@ -64,7 +64,7 @@ class LinearSystem:
         -------
         M : ndarray of shape (dim, dim) or None
         """
-        if type(self).__call__ is not LinearSystem.__call__:
+        if _overrides_call(self, LinearSystem):
             return None
         return self.M
 
