@@ -17,7 +17,8 @@ import numpy as np
 import scipy.linalg
 from scipy.linalg.lapack import dtrsyl
 
-__all__ = ["schur_eigenvalues", "solve_continuous_lyapunov"]
+__all__ = ["schur_eigenvalues", "solve_continuous_lyapunov", "bilinear_transform",
+           "solve_discrete_lyapunov"]
 
 # Triangular blocks up to this size go to LAPACK's trsyl.
 _BASE = 96
@@ -128,3 +129,57 @@ def solve_continuous_lyapunov(a, q, schur=None):
     T, U = scipy.linalg.schur(a, output="real") if schur is None else schur
     X = U @ _triangular_lyapunov(T, U.T @ q @ U) @ U.T
     return 0.5 * (X + X.T)
+
+
+def bilinear_transform(a, q):
+    """The continuous equation equivalent to ``a X a^T - X + q = 0`` (Cayley transform).
+
+    With ``b = (a^T - I)(a^T + I)^{-1}`` and ``c = 2 (a + I)^{-1} q (a^T + I)^{-1}``
+    the discrete equation is ``b^T X + X b = -c`` (the transform of
+    :func:`scipy.linalg.solve_discrete_lyapunov`'s ``method="bilinear"``). The
+    eigenvalues ``mu`` of ``b`` and ``lambda`` of ``a`` correspond by
+    ``lambda = (1 + mu) / (1 - mu)``: ``a`` is Schur exactly when ``b`` is Hurwitz.
+
+    Returns
+    -------
+    bt : ndarray of shape (n, n)
+        ``b^T``.
+    c : ndarray of shape (n, n)
+
+    Raises
+    ------
+    numpy.linalg.LinAlgError
+        If ``a`` has the eigenvalue ``-1``.
+    """
+    a = np.asarray(a, dtype=np.float64)
+    q = np.asarray(q, dtype=np.float64)
+    eye = np.eye(a.shape[0])
+    inv_at = np.linalg.inv(a.T + eye)
+    b = (a.T - eye) @ inv_at
+    c = 2.0 * np.linalg.solve(a + eye, q) @ inv_at
+    return b.T, 0.5 * (c + c.T)
+
+
+def solve_discrete_lyapunov(a, q, schur=None):
+    """Solve ``a X a^T - X + q = 0`` for a real square ``a`` and a symmetric ``q``.
+
+    The equation of :func:`scipy.linalg.solve_discrete_lyapunov`, by its bilinear
+    method (:func:`bilinear_transform`) with the transformed continuous equation
+    solved by :func:`solve_continuous_lyapunov`.
+
+    Parameters
+    ----------
+    a : array-like of shape (n, n)
+    q : array-like of shape (n, n)
+        Symmetric; only its symmetric part is used.
+    schur : tuple (T, U), optional
+        The real Schur form of the transformed matrix ``b^T`` when the caller has it.
+
+    Returns
+    -------
+    x : ndarray of shape (n, n)
+        The symmetric solution.
+    """
+    q = np.asarray(q, dtype=np.float64)
+    bt, c = bilinear_transform(a, 0.5 * (q + q.T))
+    return solve_continuous_lyapunov(bt, -c, schur=schur)

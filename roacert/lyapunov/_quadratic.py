@@ -6,13 +6,21 @@ import numpy as np
 import scipy.linalg
 
 from roacert.exceptions import NotPositiveDefiniteError, SystemShapeError
-from roacert.lyapunov._lyapunov_equation import schur_eigenvalues, solve_continuous_lyapunov
+from roacert.lyapunov._lyapunov_equation import (
+    bilinear_transform,
+    schur_eigenvalues,
+    solve_continuous_lyapunov,
+    solve_discrete_lyapunov,
+)
 from roacert.systems._base import _overrides_call, _TensorCache
 from roacert.systems._checks import (
     check_equilibrium,
     check_hurwitz_eigenvalues,
+    check_schur,
+    check_schur_eigenvalues,
     jacobian_at_origin,
 )
+from roacert.systems._discrete import is_discrete
 
 __all__ = ["QuadraticLyapunov"]
 
@@ -116,9 +124,11 @@ class QuadraticLyapunov:
     def from_linearization(cls, system, Q=None, device="cpu"):
         """Quadratic candidate from the Lyapunov equation of the linearization.
 
-        With ``A = df/dx(0)``, solves ``A^T P + P A = -Q``. For a Hurwitz
-        ``A`` and ``Q`` positive definite, ``P`` is positive definite and
-        ``V = x^T P x`` decreases near the origin.
+        With ``A = df/dx(0)``, solves ``A^T P + P A = -Q``; for a discrete-time
+        system (:func:`~roacert.systems.is_discrete`), ``x_{k+1} = F(x_k)`` with
+        ``A = dF/dx(0)``, the discrete equation ``A^T P A - P = -Q``. For a
+        Hurwitz (discrete: Schur) ``A`` and ``Q`` positive definite, ``P`` is
+        positive definite and ``V = x^T P x`` decreases near the origin.
 
         Parameters
         ----------
@@ -138,17 +148,36 @@ class QuadraticLyapunov:
         NotAnEquilibriumError
             If ``f(0) != 0``.
         NotLocallyStableError
-            If ``A`` is not Hurwitz.
+            If ``A`` is not Hurwitz (discrete: not Schur).
+        SystemShapeError
+            If the system is not written in torch operations on torch tensors.
         """
         check_equilibrium(system, device=device)
         A = jacobian_at_origin(system, device=device)
-        # one real Schur form of A^T gives the eigenvalues (the Hurwitz check) and
-        # the Bartels-Stewart solve of A^T P + P A = -Q
-        T, U = scipy.linalg.schur(A.T, output="real")
-        check_hurwitz_eigenvalues(schur_eigenvalues(T))
         n = A.shape[0]
+        discrete = is_discrete(system)
+        # the eigenvalue check before Q's: an unstable system is the first thing to say
+        if discrete:
+            try:
+                # the Cayley transform B^T of A^T is Hurwitz iff A is Schur: one real
+                # Schur form of it gives the check and the Bartels-Stewart solve
+                Bt, _ = bilinear_transform(A.T, np.eye(n))
+            except np.linalg.LinAlgError:  # A has the eigenvalue -1
+                check_schur(A)
+                raise
+            T, U = scipy.linalg.schur(Bt, output="real")
+            mu = schur_eigenvalues(T)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                check_schur_eigenvalues((1.0 + mu) / (1.0 - mu))
+        else:
+            # one real Schur form of A^T gives the eigenvalues (the Hurwitz check) and
+            # the Bartels-Stewart solve of A^T P + P A = -Q
+            T, U = scipy.linalg.schur(A.T, output="real")
+            check_hurwitz_eigenvalues(schur_eigenvalues(T))
         Q = np.eye(n) if Q is None else _check_spd(Q, name="Q")
         if Q.shape != (n, n):
             raise SystemShapeError(f"Q must have shape ({n}, {n}), got {Q.shape}.")
+        if discrete:
+            return cls(solve_discrete_lyapunov(A.T, Q, schur=(T, U)))
         # the solution comes back exactly symmetric
         return cls(solve_continuous_lyapunov(A.T, -Q, schur=(T, U)))

@@ -72,9 +72,15 @@ class ODESystem:
     name : str, default=None
         Label used in ``repr``; defaults to the name of ``f``.
 
+    Attributes
+    ----------
+    time : str
+        ``"continuous"`` (see :func:`~roacert.systems.is_discrete`).
+
     See Also
     --------
     VanDerPol, LinearSystem : Systems with stored parameters.
+    DiscreteSystem : Maps ``x_{k+1} = F(x_k)``.
 
     Examples
     --------
@@ -84,6 +90,8 @@ class ODESystem:
     >>> sys(torch.ones(3, 2)).shape
     torch.Size([3, 2])
     """
+
+    time = "continuous"
 
     def __init__(self, f, dim, name=None):
         if not callable(f):
@@ -96,6 +104,24 @@ class ODESystem:
 
     def __call__(self, x):
         return self.f(x)
+
+    def discretize(self, dt, method="euler"):
+        """One explicit step of length ``dt`` as a discrete-time system.
+
+        See :func:`~roacert.systems.discretize`.
+
+        Parameters
+        ----------
+        dt : float
+        method : {"euler", "rk4"}, default="euler"
+
+        Returns
+        -------
+        step : DiscreteSystem
+        """
+        from roacert.systems._discrete import discretize
+
+        return discretize(self, dt, method)
 
     def __repr__(self):
         name = self.name if self.name is not None else getattr(self.f, "__name__", "f")

@@ -37,6 +37,8 @@ class LinearSystem:
     tensor([[ 1., -3.]], dtype=torch.float64)
     """
 
+    time = "continuous"
+
     def __init__(self, M):
         M = np.asarray(M, dtype=np.float64)
         if M.ndim != 2 or M.shape[0] != M.shape[1]:

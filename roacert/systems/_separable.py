@@ -51,6 +51,8 @@ class SeparableCubic:
     :func:`roacert.ground_truth.separable_cubic_case`.
     """
 
+    time = "continuous"
+
     def __init__(self, a, b, U=None):
         a = np.asarray(a, dtype=np.float64).ravel()
         b = np.asarray(b, dtype=np.float64).ravel()

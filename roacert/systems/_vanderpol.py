@@ -36,6 +36,7 @@ class VanDerPol:
     13.7222
     """
 
+    time = "continuous"
     dim = 2
     #: computed on demand from ``mu``: not part of the fingerprint
     _fingerprint_exclude = ("_cycle",)
