@@ -5,9 +5,11 @@ A *candidate* is any callable mapping a ``(batch, dim)`` torch tensor to a
 autograd, with ``V(0) = 0``.
 """
 
+from roacert.lyapunov._derivatives import hessian_at_origin
 from roacert.lyapunov._dictgram import DictGramLyapunov
 from roacert.lyapunov._exact2d import exact_level_2d
 from roacert.lyapunov._lie import lie_derivative
+from roacert.lyapunov._neural import NeuralLyapunov
 from roacert.lyapunov._polynomial import PolynomialLyapunov
 from roacert.lyapunov._quadratic import QuadraticLyapunov
 
@@ -17,4 +19,6 @@ __all__ = [
     "PolynomialLyapunov",
     "DictGramLyapunov",
     "exact_level_2d",
+    "NeuralLyapunov",
+    "hessian_at_origin",
 ]

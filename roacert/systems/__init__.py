@@ -8,6 +8,14 @@ and device, built from differentiable torch operations. Its attribute ``time``
 """
 
 from roacert.systems._base import ODESystem
+from roacert.systems._benchmarks import (
+    CartPole,
+    InvertedPendulum,
+    PathTracking,
+    Quadrotor2D,
+    Quadrotor3D,
+    TwoMachinePower,
+)
 from roacert.systems._checks import (
     check_equilibrium,
     check_hurwitz,
@@ -16,6 +24,7 @@ from roacert.systems._checks import (
     lyapunov_proves_hurwitz,
     lyapunov_proves_schur,
 )
+from roacert.systems._closed_loop import ClosedLoop, LinearFeedback, linearize_plant, lqr
 from roacert.systems._discrete import DiscreteSystem, discretize, is_discrete
 from roacert.systems._linear import LinearSystem
 from roacert.systems._separable import SeparableCubic
@@ -35,4 +44,14 @@ __all__ = [
     "is_discrete",
     "check_schur",
     "lyapunov_proves_schur",
+    "ClosedLoop",
+    "LinearFeedback",
+    "linearize_plant",
+    "lqr",
+    "InvertedPendulum",
+    "PathTracking",
+    "Quadrotor2D",
+    "CartPole",
+    "TwoMachinePower",
+    "Quadrotor3D",
 ]

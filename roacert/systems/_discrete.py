@@ -119,6 +119,27 @@ class DiscreteSystem:
 _METHODS = ("euler", "rk4")
 
 
+def explicit_step(f, x, dt, method):
+    """``x`` advanced by one explicit ``"euler"`` or ``"rk4"`` step of ``dx/dt = f(x)``."""
+    if method == "euler":
+        return x + dt * f(x)
+    k1 = f(x)
+    k2 = f(x + (0.5 * dt) * k1)
+    k3 = f(x + (0.5 * dt) * k2)
+    k4 = f(x + dt * k3)
+    return x + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+
+def check_step(dt, method):
+    """``dt`` as a positive float, with ``method`` one of the explicit methods."""
+    dt = float(dt)
+    if not (math.isfinite(dt) and dt > 0):
+        raise ValueError(f"dt must be positive and finite, got {dt!r}.")
+    if method not in _METHODS:
+        raise ValueError(f"method must be one of {_METHODS}, got {method!r}.")
+    return dt
+
+
 class _ExplicitStep:
     """One explicit step ``x + dt * (weighted stages of f)`` of an autonomous ODE."""
 
@@ -133,14 +154,7 @@ class _ExplicitStep:
         return f"{self.method}({name or type(self.f).__name__}, dt={self.dt:g})"
 
     def __call__(self, x):
-        f, h = self.f, self.dt
-        if self.method == "euler":
-            return x + h * f(x)
-        k1 = f(x)
-        k2 = f(x + (0.5 * h) * k1)
-        k3 = f(x + (0.5 * h) * k2)
-        k4 = f(x + h * k3)
-        return x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        return explicit_step(self.f, x, self.dt, self.method)
 
     def linear_part(self):
         """The step's matrix when ``f(x) = M x``: the method's polynomial in ``dt M``."""
@@ -183,10 +197,6 @@ def discretize(system, dt, method="euler"):
     dim = getattr(system, "dim", None)
     if dim is None:
         raise ValueError(f"{system!r} has no attribute `dim`.")
-    dt = float(dt)
-    if not (math.isfinite(dt) and dt > 0):
-        raise ValueError(f"dt must be positive and finite, got {dt!r}.")
-    if method not in _METHODS:
-        raise ValueError(f"method must be one of {_METHODS}, got {method!r}.")
+    dt = check_step(dt, method)
     step = _ExplicitStep(system, dt, method)
     return DiscreteSystem(step, dim=dim, name=step.__name__)
