@@ -6,6 +6,7 @@ import numpy as np
 import torch
 
 from roacert.systems._autograd import checked_output, jacobian_rows
+from roacert.systems._base import _positive_int
 
 __all__ = ["hessian_at_origin"]
 
@@ -52,9 +53,7 @@ def hessian_at_origin(V, dim, device="cpu", chunk=None):
     method = getattr(V, "hessian_at_origin", None)
     if callable(method):
         return np.asarray(method(), dtype=np.float64)
-    if isinstance(dim, bool) or int(dim) != dim or dim < 1:
-        raise ValueError(f"dim must be a positive integer, got {dim!r}.")
-    dim = int(dim)
+    dim = _positive_int(dim, "dim")
     x0 = torch.zeros(1, dim, dtype=torch.float64, device=device, requires_grad=True)
     v = checked_output(V, x0, 1, "V")
     (g,) = torch.autograd.grad(v.sum(), x0, create_graph=True)

@@ -17,6 +17,19 @@ def _overrides_call(obj, cls):
     return type(obj).__call__ is not cls.__call__
 
 
+def _positive_int(value, name):
+    """``value`` as an int, or ValueError unless it is a positive integer (not a bool)."""
+    if isinstance(value, bool) or int(value) != value or value < 1:
+        raise ValueError(f"{name} must be a positive integer, got {value!r}.")
+    return int(value)
+
+
+def _callable(fn, name):
+    if not callable(fn):
+        raise TypeError(f"{name} must be callable, got {type(fn).__name__}.")
+    return fn
+
+
 class _TensorCache:
     """Torch copies of a numpy array, one per ``(dtype, device)``.
 
@@ -94,12 +107,8 @@ class ODESystem:
     time = "continuous"
 
     def __init__(self, f, dim, name=None):
-        if not callable(f):
-            raise TypeError(f"f must be callable, got {type(f).__name__}.")
-        if isinstance(dim, bool) or int(dim) != dim or dim < 1:
-            raise ValueError(f"dim must be a positive integer, got {dim!r}.")
-        self.f = f
-        self.dim = int(dim)
+        self.f = _callable(f, "f")
+        self.dim = _positive_int(dim, "dim")
         self.name = name
 
     def __call__(self, x):

@@ -8,16 +8,10 @@ import torch
 
 from roacert.exceptions import SystemShapeError
 from roacert.systems._autograd import checked_output, jacobian_rows
-from roacert.systems._base import _TensorCache
+from roacert.systems._base import _callable, _positive_int, _TensorCache
 from roacert.systems._discrete import _TIMES
 
 __all__ = ["ClosedLoop", "LinearFeedback", "linearize_plant", "lqr"]
-
-
-def _positive_int(value, name, minimum=1):
-    if isinstance(value, bool) or int(value) != value or value < minimum:
-        raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}.")
-    return int(value)
 
 
 class LinearFeedback:
@@ -97,16 +91,14 @@ class ClosedLoop:
 
     def __init__(self, plant, controller, *, dim, u_min=None, u_max=None,
                  u_equilibrium=None, time="continuous"):
-        if not callable(plant) or not callable(controller):
-            raise TypeError("plant and controller must be callable.")
         if time not in _TIMES:
             raise ValueError(f"time must be one of {_TIMES}, got {time!r}.")
         bounds = [None if b is None else np.atleast_1d(np.asarray(b, dtype=np.float64))
                   for b in (u_min, u_max)]
         if bounds[0] is not None and bounds[1] is not None and np.any(bounds[0] > bounds[1]):
             raise ValueError(f"u_min must not exceed u_max, got {u_min!r} > {u_max!r}.")
-        self.plant = plant
-        self.controller = controller
+        self.plant = _callable(plant, "plant")
+        self.controller = _callable(controller, "controller")
         self.dim = _positive_int(dim, "dim")
         self.time = time
         self._u_min, self._u_max = (None if b is None else _TensorCache(b) for b in bounds)

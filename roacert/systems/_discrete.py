@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from roacert.systems._base import _overrides_call
+from roacert.systems._base import _callable, _overrides_call, _positive_int
 
 __all__ = ["DiscreteSystem", "discretize", "is_discrete"]
 
@@ -82,12 +82,8 @@ class DiscreteSystem:
     time = "discrete"
 
     def __init__(self, F, dim, name=None):
-        if not callable(F):
-            raise TypeError(f"F must be callable, got {type(F).__name__}.")
-        if isinstance(dim, bool) or int(dim) != dim or dim < 1:
-            raise ValueError(f"dim must be a positive integer, got {dim!r}.")
-        self.F = F
-        self.dim = int(dim)
+        self.F = _callable(F, "F")
+        self.dim = _positive_int(dim, "dim")
         self.name = name
 
     def __call__(self, x):
