@@ -1,6 +1,6 @@
 """The ``roacert`` command line.
 
-Four commands:
+Three commands:
 
 ``roacert demo``
     Certifies the reversed Van der Pol oscillator with the quadratic candidate of
@@ -20,15 +20,12 @@ Four commands:
     fingerprints (:func:`roacert.check_certificate`), and prints its level. Exit
     code 0 when they match and the level is positive, 1 when they match and no
     level was certified, 2 when they do not match (or on an input error).
-``roacert benchmark {vdp,scalability,coverage}``
-    Runs ``benchmarks/vdp_tightness.py``, ``scalability.py`` or ``coverage.py`` of a
-    source checkout; arguments after the name are passed to the script.
 
 Progress lines go to standard error; with ``--json`` standard output holds only
 the JSON audit record of the certificate.
 
 Exit codes: 0 when a positive level was certified, 1 when none was, 2 on a usage
-or input error (for ``benchmark``: the script's own exit code, 2 when it is missing).
+or input error.
 
 Errors are one line ``roacert: error: ...`` on standard error, exit code 2: usage
 errors, roacert's own errors (:mod:`roacert.exceptions`) and any exception raised
@@ -46,7 +43,6 @@ import json
 import math
 import os
 import runpy
-import subprocess
 import sys
 import traceback
 from numbers import Real
@@ -55,12 +51,6 @@ from pathlib import Path
 __all__ = ["main", "build_parser"]
 
 EXIT_CERTIFIED, EXIT_NOT_CERTIFIED, EXIT_ERROR = 0, 1, 2
-
-BENCHMARKS = {
-    "vdp": "vdp_tightness.py",
-    "scalability": "scalability.py",
-    "coverage": "coverage.py",
-}
 
 _VDP_EXACT_RHO = 2.304478  # exact largest level of the linearization quadratic (mu = 1)
 
@@ -362,29 +352,6 @@ def _check(args):
     return EXIT_CERTIFIED if rho > 0 else EXIT_NOT_CERTIFIED
 
 
-def _find_benchmarks():
-    import roacert
-
-    here = Path(roacert.__file__).resolve().parent.parent / "benchmarks"
-    return here if here.is_dir() else None
-
-
-def _benchmark(args):
-    folder = _find_benchmarks()
-    script = BENCHMARKS[args.name]
-    if folder is None or not (folder / script).is_file():
-        where = folder if folder is not None else "a source checkout"
-        raise CLIError(
-            f"benchmark {args.name!r} needs benchmarks/{script} from a source checkout of "
-            f"roacert (looked in {where}); clone the repository and install it with "
-            "`pip install -e .`")
-    cmd = [sys.executable, str(folder / script), *args.script_args]
-    print(f"[roacert] running {' '.join(cmd)}", file=sys.stderr, flush=True)
-    code = subprocess.call(cmd, cwd=str(folder.parent))
-    # a script killed by signal N: the shell's 128 + N (subprocess reports -N)
-    return 128 - code if code < 0 else code
-
-
 # ----------------------------------------------------------------------------- parser
 def _looks(text):
     if text == "auto":
@@ -430,7 +397,7 @@ def build_parser():
     Returns
     -------
     parser : argparse.ArgumentParser
-        Sub-commands ``demo``, ``certify``, ``check`` and ``benchmark``.
+        Sub-commands ``demo``, ``certify`` and ``check``.
     """
     parser = argparse.ArgumentParser(
         prog="roacert",
@@ -459,12 +426,6 @@ def build_parser():
     check.add_argument("--debug", action="store_true",
                        help="print the traceback of an error")
     check.set_defaults(func=_check)
-
-    bench = sub.add_parser("benchmark", help="run a benchmark script of a source checkout")
-    bench.add_argument("name", choices=sorted(BENCHMARKS))
-    bench.add_argument("script_args", nargs=argparse.REMAINDER,
-                       help="arguments passed to the script")
-    bench.set_defaults(func=_benchmark)
     return parser
 
 

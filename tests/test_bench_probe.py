@@ -1,4 +1,5 @@
-"""The step-breakdown probe of ``benchmarks/bench_throughput.py`` (a benchmark's own check).
+"""The step-breakdown probe of the throughput suite (``benchmarks/suites/throughput.py``, a
+benchmark's own check).
 
 The probe times the parts of the fused linear-quadratic step by patching module
 attributes; these tests make sure it sees every step, that its parts fit inside
@@ -6,8 +7,7 @@ the phase it times, and that it leaves the package as it found it.
 """
 
 import argparse
-import importlib.util
-from pathlib import Path
+import importlib
 
 import pytest
 import torch
@@ -16,17 +16,16 @@ from roacert._region import Region, preconditioner
 from roacert.ground_truth import linear_quadratic_case
 from roacert.sampling import _fused, _langevin, _noise
 
-BENCH = Path(__file__).resolve().parents[1] / "benchmarks" / "bench_throughput.py"
 
 
 @pytest.fixture(scope="module")
 def bench():
-    if not BENCH.exists():  # pragma: no cover - an installed package without its sources
-        pytest.skip("benchmarks/ not present")
-    spec = importlib.util.spec_from_file_location("bench_throughput", BENCH)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    try:
+        return importlib.import_module("benchmarks.suites.throughput")
+    except ModuleNotFoundError as exc:  # pragma: no cover - an installed package alone
+        if exc.name != "benchmarks":
+            raise
+        pytest.skip("benchmarks/ not present (run the tests from a source checkout)")
 
 
 def test_part_timer_times_every_fused_step_and_restores_the_package(bench):

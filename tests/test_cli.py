@@ -1,4 +1,4 @@
-"""The ``roacert`` command line: exit codes, JSON output, spec files, benchmarks."""
+"""The ``roacert`` command line: exit codes, JSON output, spec files."""
 
 import json
 import textwrap
@@ -48,7 +48,6 @@ def _spec(tmp_path, text, name="spec.py"):
     ["demo", "--chains", "8"],
     ["demo", "--looks", "0"],
     ["demo", "--looks", "two"],
-    ["benchmark", "nope"],
 ])
 def test_usage_errors_exit_2(argv, capsys):
     assert cli.main(argv) == 2
@@ -132,30 +131,6 @@ def test_demo_runs(tmp_path, capsys):
     assert "certified level rho" in out
     assert (tmp_path / "roacert_demo_vdp.png").is_file()
     assert (tmp_path / "roacert_demo_vdp.json").is_file()
-
-
-def test_benchmark_missing_script_exits_2(tmp_path, monkeypatch, capsys):
-    monkeypatch.setattr(cli, "_find_benchmarks", lambda: tmp_path)
-    assert cli.main(["benchmark", "coverage"]) == 2
-    assert "benchmarks/coverage.py" in capsys.readouterr().err
-
-
-def test_benchmark_runs_script_with_arguments(tmp_path, monkeypatch):
-    (tmp_path / "scalability.py").write_text(
-        "import sys\nopen(sys.argv[1], 'w').write(' '.join(sys.argv[2:]))\n"
-        "sys.exit(3)\n")
-    monkeypatch.setattr(cli, "_find_benchmarks", lambda: tmp_path)
-    target = tmp_path / "args.txt"
-    code = cli.main(["benchmark", "scalability", str(target), "--n", "10"])
-    assert code == 3  # the script's own exit code
-    assert target.read_text() == "--n 10"
-
-
-def test_benchmark_killed_by_a_signal_exits_128_plus_the_signal(tmp_path, monkeypatch):
-    (tmp_path / "coverage.py").write_text(
-        "import os, signal\nos.kill(os.getpid(), signal.SIGTERM)\n")
-    monkeypatch.setattr(cli, "_find_benchmarks", lambda: tmp_path)
-    assert cli.main(["benchmark", "coverage"]) == 128 + 15
 
 
 def test_looks_and_warm_start_options_reach_the_certifier():

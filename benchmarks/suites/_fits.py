@@ -1,4 +1,4 @@
-"""Core benchmark: dense linear systems with a quadratic candidate of known answer.
+"""Fits on dense linear systems with a quadratic candidate of known answer (part ``core``).
 
 For each N it prints the wall time of ``ROACertifier.fit`` (bracket ``[rho_low,
 rho_high] = [0.5, 1]``: a linear system is certified at every level, so the search
@@ -8,19 +8,18 @@ certified level, the chains' upper bound of ``sup Vdot/V``
 origin, here the exact value) and the exact value ``lambda_max(M^T P + P M, P)``,
 with the relative excess of the bound.
 
-Usage::
+A part of the throughput suite::
 
-    python benchmarks/bench_core.py              # N = 10, 100, 500
-    python benchmarks/bench_core.py --dims 10 50 --repeats 3 --region boundary
+    python -m benchmarks throughput --parts core              # N = 10, 100, 500
+    python -m benchmarks throughput --parts core --core-dims 10 50 --core-repeats 3 \
+        --core-region boundary
 """
 
-import argparse
-import platform
 import time
 
 import numpy as np
-import torch
 
+from benchmarks._metrics import emit
 from roacert import BisectionSearch, LangevinSampler, ROACertifier
 from roacert.ground_truth import linear_quadratic_case
 
@@ -44,29 +43,20 @@ def run(n, region, seed, n_chains):
                 bound_method=(res.tail.get("bound_method") if res is not None else None))
 
 
-def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--dims", type=int, nargs="+", default=[10, 100, 500])
-    ap.add_argument("--repeats", type=int, default=1)
-    ap.add_argument("--region", default="sublevel", choices=["sublevel", "boundary"])
-    ap.add_argument("--n-chains", type=int, default=1024)
-    args = ap.parse_args(argv)
-    print(f"# roacert bench_core | torch {torch.__version__} | threads "
-          f"{torch.get_num_threads()} | {platform.processor() or platform.machine()} | "
-          f"region={args.region} chains={args.n_chains}")
+def core_fits(dims, repeats, region, n_chains):
+    print(f"region={region} chains={n_chains}")
     print(f"{'N':>5} {'seed':>4} {'fit_s':>8} {'rho':>6} {'bound':>14} {'exact':>14} "
           f"{'excess':>10} {'valid':>5} {'levels':>6} method")
-    for n in args.dims:
-        rows = [run(n, args.region, seed, args.n_chains) for seed in range(args.repeats)]
+    for n in dims:
+        rows = [run(n, region, seed, n_chains) for seed in range(repeats)]
+        emit(f"core fit time | N={n} {region}", np.median([r["fit_s"] for r in rows]), "s")
+        emit(f"core bound excess | N={n} {region}", np.median([r["excess"] for r in rows]))
         for r in rows:
             print(f"{r['N']:>5} {r['seed']:>4} {r['fit_s']:>8.2f} {r['rho']:>6.3g} "
                   f"{r['bound']:>14.8g} {r['exact']:>14.8g} {r['excess']:>10.2e} "
                   f"{str(r['valid']):>5} {r['levels']:>6} {r['bound_method']}")
-        if args.repeats > 1:
+        if repeats > 1:
             print(f"{n:>5} median fit_s {np.median([r['fit_s'] for r in rows]):.2f}, "
                   f"median excess {np.median([r['excess'] for r in rows]):.2e}, "
                   f"valid {sum(r['valid'] for r in rows)}/{len(rows)}")
 
-
-if __name__ == "__main__":
-    main()

@@ -1,20 +1,21 @@
-"""Warm starts between search levels: fit time and certified level, off against on.
+"""Warm starts between search levels: fit time and certified level, off against on (part
+``warm-start``).
 
 Runs ``ROACertifier(warm_start=False | True).fit`` over a few seeds on cases with a
 known exact level and prints, per run, the certified level over the exact one,
 the number of levels tried and the wall time, then the medians.
 
-Usage::
+A part of the throughput suite::
 
-    python benchmarks/bench_warm_start.py                       # vdp and cubic-100-s0
-    python benchmarks/bench_warm_start.py --cases cubic-10-s0 --seeds 5
+    python -m benchmarks throughput --parts warm-start            # vdp and cubic-100-s0
+    python -m benchmarks throughput --parts warm-start --warm-cases cubic-10-s0 --warm-seeds 5
 """
 
-import argparse
 import time
 
 import numpy as np
 
+from benchmarks._metrics import emit
 from roacert import ROACertifier
 from roacert.ground_truth import separable_cubic_case
 from roacert.lyapunov import QuadraticLyapunov
@@ -34,28 +35,22 @@ def make_case(name):
     return case.system, case.V, case.rho_star
 
 
-def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--cases", nargs="+", default=["vdp", "cubic-100-s0"])
-    ap.add_argument("--seeds", type=int, default=3)
-    ap.add_argument("--confidence", type=float, default=0.99)
-    args = ap.parse_args(argv)
+def warm_start_study(cases, seeds, confidence):
     print(f"{'case':<14} {'warm':>5} {'seed':>4} {'level/exact':>11} {'levels':>6} {'fit_s':>6}")
-    for name in args.cases:
+    for name in cases:
         system, V, exact = make_case(name)
         for warm in (False, True):
             shares, times = [], []
-            for seed in range(args.seeds):
+            for seed in range(seeds):
                 t0 = time.perf_counter()
-                cert = ROACertifier(warm_start=warm, confidence=args.confidence,
+                cert = ROACertifier(warm_start=warm, confidence=confidence,
                                     random_state=seed).fit(system, V)
                 times.append(time.perf_counter() - t0)
                 shares.append(cert.certified_rho_ / exact)
                 print(f"{name:<14} {str(warm):>5} {seed:>4} {shares[-1]:>11.4f} "
                       f"{len(cert.results_):>6} {times[-1]:>6.1f}", flush=True)
+            emit(f"warm-start level / exact | {name} warm={warm}", np.median(shares))
+            emit(f"warm-start fit time | {name} warm={warm}", np.median(times), "s")
             print(f"{name:<14} {str(warm):>5} median {np.median(shares):.4f} "
                   f"{np.median(times):.1f} s")
 
-
-if __name__ == "__main__":
-    main()

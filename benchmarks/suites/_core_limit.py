@@ -10,8 +10,9 @@ the chains' bound lies below it), the largest observed value and the status. The
 summary counts the runs whose chains' bound lies below the exact supremum (the bound
 failing to cover it) and below the observed maximum (which, without the floor, left
 the level inconclusive: "the upper bound lies below a value the sampler observed").
+A study of the coverage suite::
 
-    python benchmarks/core_limit.py [--seeds 4]
+    python -m benchmarks coverage --only core-limit [--core-seeds 4]
 
 Cases: ``core2`` (``A = [[-1, 2], [-2, -1]]``, ``P = [[2, .3], [.3, 1]]``) and
 ``core10`` (a seeded dense stable ``A``, ``V`` from the Lyapunov equation of the
@@ -19,13 +20,13 @@ linearization), levels 0.1, 0.3, 1; ``LangevinSampler(n_chains=512)``, confidenc
 0.99.
 """
 
-import argparse
 import time
 
 import numpy as np
 import scipy.linalg
 import torch
 
+from benchmarks._metrics import emit
 from roacert import LangevinSampler, ROACertifier
 from roacert.lyapunov import QuadraticLyapunov
 from roacert.systems import ODESystem
@@ -48,10 +49,7 @@ def cases():
     return out
 
 
-def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seeds", type=int, default=4)
-    args = ap.parse_args(argv)
+def core_limit_study(seeds):
     print(f"{'case':<7} {'rho':>4} {'seed':>4} {'status':<13} {'chains bound':>13} "
           f"{'bound':>13} {'max observed':>13} {'exact sup':>13} {'s':>5}")
     for name, (f, V, rate) in cases().items():
@@ -59,7 +57,7 @@ def main(argv=None):
         statuses = {}
         n = 0
         for rho in (0.1, 0.3, 1.0):
-            for seed in range(args.seeds):
+            for seed in range(seeds):
                 t0 = time.perf_counter()
                 res = ROACertifier(sampler=LangevinSampler(n_chains=512),
                                    random_state=seed).certify_level(f, V, rho)
@@ -71,10 +69,9 @@ def main(argv=None):
                 print(f"{name:<7} {rho:>4} {seed:>4} {res.status:<13} {chains:>13.8g} "
                       f"{res.upper_bound:>13.8g} {res.max_observed:>13.8g} {rate:>13.8g} "
                       f"{time.perf_counter() - t0:>5.1f}", flush=True)
+        emit(f"chains' bound below the exact supremum | {name}", below_sup / n)
+        emit(f"chains' bound below the observed maximum | {name}", below_obs / n)
         print(f"{name}: chains' bound below the exact supremum in {below_sup} of {n} runs, "
               f"below the observed maximum in {below_obs}; statuses "
               + ", ".join(f"{k} {v}" for k, v in sorted(statuses.items())), flush=True)
 
-
-if __name__ == "__main__":
-    main()

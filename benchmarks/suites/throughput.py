@@ -1,6 +1,6 @@
-"""Throughput benchmark: GEMM limit, sampler steps/s, tail-fit time, full certification time.
+"""Throughput: GEMM limit, sampler steps/s, step breakdown, tail fit, fits, set-up, memory.
 
-Prints, in one run on one machine:
+Prints, in one run on one machine, the parts named by ``--parts`` (default: all):
 
 1. the measured GEMM rate (GFLOP/s) for float64 and float32, on a square product
    and on the sampler's own shape ``(chains, N) x (N, N)`` (the limit: the fastest
@@ -18,13 +18,17 @@ Prints, in one run on one machine:
    product a step executes (``torch.utils.flop_counter``), as a multiple of the
    useful work, and the executed ratio: how close the step runs to the GEMM
    limit, whatever work its path has to do;
-4. the tail-fit time per level (block maxima + ``GEVTailEstimator`` at the given
-   confidence) on real sampler output;
-5. the wall time of a full ``ROACertifier().fit`` on the dense linear benchmark with
-   the bracket ``BisectionSearch(rho_low=0.5, rho_high=1.0)`` at 99.99% confidence,
-   with the certified level's bound against the exact supremum, for each
-   ``--fit-looks`` value (``auto``, the default, and e.g. ``1`` for the tightest bound);
-6. with ``--skip`` not naming ``breakdown``, where the wall time of one fused
+   (parts ``throughput`` for 1-3, the GEMM rates of a square product are printed
+   first whenever one of the parts ``throughput`` to ``rss`` runs);
+4. ``tail``: the tail-fit time per level (block maxima + ``GEVTailEstimator`` at the
+   given confidence) on real sampler output;
+5. ``fit``: the wall time of a full ``ROACertifier().fit`` at 99.99% confidence on
+   the dense linear benchmark with the bracket ``BisectionSearch(rho_low=0.5,
+   rho_high=1.0)`` and, with ``--fit-cases cubic``, on the rotated separable cubic
+   (``separable_cubic_case(N)``, default bisection), with the certified level's bound
+   against the exact supremum, for each ``--fit-looks`` value (``auto``, the default,
+   and e.g. ``1`` for the tightest bound);
+6. ``breakdown``: where the wall time of one fused
    linear-quadratic step goes: the product with ``Wy``, the Gaussian draw, the two
    small batched slot products (next position, Gram scalars), the sampler's
    bookkeeping of the best states (``record``) and the rest (per-chain scalar
@@ -33,8 +37,17 @@ Prints, in one run on one machine:
    the product alone remained (its in-loop time against the limit); and the
    "draw bound", the ratio of a step made of nothing but its product at the
    limit followed by its Gaussian draw at the draw's best speed;
-7. the peak RSS of a sampler run with ``N = --rss-dim`` and ``--rss-chains`` chains
-   (fresh subprocess, ``ru_maxrss``).
+7. ``rss``: the peak RSS of a sampler run with ``N = --rss-dim`` and ``--rss-chains``
+   chains (fresh subprocess, ``ru_maxrss``);
+8. ``setup``: the time of a fit's set-up alone (``ROACertifier._prepare``: the checks
+   at the origin, the whitening, the seed directions and the level-independent
+   region) for each of ``--setup-cases`` and ``--setup-dims``, the case built untimed;
+9. ``core``, ``autograd-cost``, ``lyapunov``, ``warm-start``: fits on dense linear
+   systems at the default confidence (:mod:`benchmarks.suites._fits`), the autograd
+   path against the structured one (:mod:`benchmarks.suites._autograd_cost`), the
+   Lyapunov solve against scipy's (:mod:`benchmarks.suites._lyapunov`) and warm
+   starts between search levels off against on (:mod:`benchmarks.suites._warm_start`).
+   These run on the CPU whatever ``--device``.
 
 Per-step times are the difference between runs with ``5`` and ``5 + k`` Langevin
 steps (no polishing, no dither), so start-up and the final float64 re-evaluation
@@ -44,20 +57,20 @@ difference. Every figure is the median over ``--repeats`` runs.
 
 Usage::
 
-    python benchmarks/bench_throughput.py                      # everything (long)
-    python benchmarks/bench_throughput.py --dims 100 500 --chains 1024 --fit-dims 500
-    OMP_NUM_THREADS=1 python benchmarks/bench_throughput.py --threads 1 ...
-    # on a GPU machine (issue: N in {500, 2000, 5000}), after pytest tests/test_cuda.py;
+    python -m benchmarks throughput                      # everything (long)
+    python -m benchmarks throughput --quick              # every part, small (a minute or two)
+    python -m benchmarks throughput --parts throughput breakdown --dims 100 500 --chains 1024
+    python -m benchmarks throughput --parts fit --fit-dims 500 --fit-cases linear cubic
+    OMP_NUM_THREADS=1 python -m benchmarks throughput --threads 1 ...
+    # on a GPU machine (N in {500, 2000, 5000}), after pytest tests/test_cuda.py;
     # benchmarks/gpu_check.sh runs both, each part under a time limit
-    python benchmarks/bench_throughput.py --device cuda --dims 500 2000 5000 \
-        --autograd-dims 500 --fit-dims 500 2000 5000 --fit-dtypes float64 float32 --skip rss
+    python -m benchmarks throughput --device cuda --dims 500 2000 5000 --autograd-dims 500 \
+        --fit-dims 500 2000 5000 --fit-dtypes float64 float32 --parts throughput breakdown \
+        tail fit
 """
 
-import argparse
 import functools
 import itertools
-import os
-import platform
 import subprocess
 import sys
 import time
@@ -65,19 +78,18 @@ import time
 import numpy as np
 import torch
 
+from benchmarks._env import child_env
+from benchmarks._env import load_text as load
+from benchmarks._metrics import emit
+from benchmarks.suites._autograd_cost import autograd_cost
+from benchmarks.suites._fits import core_fits
+from benchmarks.suites._lyapunov import lyapunov_study
+from benchmarks.suites._warm_start import warm_start_study
 from roacert import BisectionSearch, BlockMaxima, GEVTailEstimator, LangevinSampler, ROACertifier
 from roacert._region import Region, preconditioner
-from roacert.ground_truth import linear_quadratic_case
+from roacert.ground_truth import linear_quadratic_case, separable_cubic_case
 
 DTYPES = {"float64": torch.float64, "float32": torch.float32}
-
-
-def load():
-    try:
-        return "load %.2f %.2f %.2f" % os.getloadavg()
-    except OSError:  # pragma: no cover
-        return "load n/a"
-
 
 DEVICE = "cpu"  # set by --device
 
@@ -207,6 +219,10 @@ def throughput(args):
                     executed = step_flops(region, chains, dname, steps) / 1e9 / work
                     rows.append((n, chains, dname, label, 1 / t, work / t, limit, ratio,
                                  executed))
+                    key = f"N={n} chains={chains} {dname} {label}"
+                    emit(f"steps/s | {key}", 1 / t, "1/s")
+                    emit(f"ratio to GEMM limit | {key}", ratio)
+                    emit(f"executed ratio | {key}", ratio * executed)
                     print(f"{n:>5} {chains:>6} {dname:>7} {label:>16} {1 / t:>8.2f} "
                           f"{work / t:>8.1f} {limit:>7.1f} {ratio:>6.2f} {executed:>11.2f} "
                           f"{ratio * executed:>10.2f}", flush=True)
@@ -334,6 +350,10 @@ def breakdown(args):
                 alone = float(np.median(work / np.array(per["product"]) / limit))
                 bound = float(np.median(work / (work / limit + np.array(per["draw"])) / limit))
                 rows.append((n, chains, dname, med, ratio, alone, bound))
+                key = f"N={n} chains={chains} {dname}"
+                for part in ("step",) + BREAKDOWN_PARTS + ("rest",):
+                    emit(f"breakdown {part} | {key}", 1e3 * med[part], "ms")
+                emit(f"breakdown ratio | {key}", ratio)
                 print(f"{n:>5} {chains:>6} {dname:>7} {1e3 * med['step']:>7.2f} "
                       + " ".join(f"{1e3 * med[k]:>13.2f}" for k in BREAKDOWN_PARTS)
                       + f" {1e3 * med['rest']:>6.2f} {med['limit']:>6.1f} {ratio:>6.2f} "
@@ -354,22 +374,35 @@ def tail_fit(args):
         t0 = time.perf_counter()
         est.fit(maxima, dimension=n)
         times.append(time.perf_counter() - t0)
+    emit(f"tail fit | N={n}", np.median(times), "s")
     print(f"N={n}: {len(maxima)} block maxima, median fit {np.median(times):.3f} s "
           f"(min {np.min(times):.3f}, max {np.max(times):.3f}), bound {est.upper_bound_:.6g}, "
           f"exact {case.ratio_max:.6g}")
 
 
+@functools.lru_cache(maxsize=None)
+def cubic_case(n):
+    """``separable_cubic_case(n, random_state=0)``, built once per process."""
+    return separable_cubic_case(n, random_state=0)
+
+
 def full_fit(args):
-    print(f"\n## Full ROACertifier().fit, bracket [0.5, 1], confidence {args.confidence}")
-    print(f"{'N':>5} {'dtype':>7} {'looks':>5} {'rep':>3} {'fit_s':>8} {'rho':>5} "
-          f"{'bound':>13} {'exact':>13} {'excess':>9} {'valid':>5} {'levels':>6} load")
-    for n, dname, looks in itertools.product(args.fit_dims, args.fit_dtypes, args.fit_looks):
-        case = dense_case(n)
+    print(f"\n## Full ROACertifier().fit, confidence {args.confidence} (linear: bracket "
+          "[0.5, 1], exact sup Vdot/V of the system; cubic: default bisection, exact sup "
+          "at the certified level)")
+    print(f"{'case':>6} {'N':>5} {'dtype':>7} {'looks':>5} {'rep':>3} {'fit_s':>8} "
+          f"{'rho':>5} {'bound':>13} {'exact':>13} {'excess':>9} {'valid':>5} {'levels':>6} "
+          "load")
+    for family, n, dname, looks in itertools.product(args.fit_cases, args.fit_dims,
+                                                     args.fit_dtypes, args.fit_looks):
+        linear = family == "linear"
+        case = dense_case(n) if linear else cubic_case(n)
         walls = []
         for r in range(args.fit_repeats):
+            search = (BisectionSearch(rho_low=0.5, rho_high=1.0) if linear
+                      else BisectionSearch())
             cert = ROACertifier(sampler=LangevinSampler(dtype=dname, device=DEVICE),
-                                search=BisectionSearch(rho_low=0.5, rho_high=1.0),
-                                confidence=args.confidence,
+                                search=search, confidence=args.confidence,
                                 looks=looks if looks == "auto" else int(looks),
                                 random_state=r)
             t0 = time.perf_counter()
@@ -380,12 +413,37 @@ def full_fit(args):
             # the chains' own bound (the reported one is raised to the limit at the
             # origin, here the exact supremum, which would hide a miss)
             bound = res.upper_bound_chains if res is not None else np.nan
-            exact = case.ratio_max
-            print(f"{n:>5} {dname:>7} {looks:>5} {r:>3} {wall:>8.1f} "
-                  f"{cert.certified_rho_:>5.3g} {bound:>13.8g} {exact:>13.8g} "
+            rho = cert.certified_rho_
+            exact = (case.ratio_max if linear
+                     else case.exact("sublevel", rho if rho > 0 else 1.0))
+            print(f"{family:>6} {n:>5} {dname:>7} {looks:>5} {r:>3} {wall:>8.1f} "
+                  f"{rho:>5.3g} {bound:>13.8g} {exact:>13.8g} "
                   f"{(bound - exact) / abs(exact):>9.2e} {str(bool(bound >= exact)):>5} "
                   f"{len(cert.history_):>6} {load()}", flush=True)
-        print(f"{n:>5} {dname:>7} {looks:>5} median fit_s {np.median(walls):.1f}")
+        key = f"{family} N={n} {dname} looks={looks}"
+        emit(f"fit time | {key}", np.median(walls), "s")
+        emit(f"fit level | {key}", rho)
+        emit(f"fit bound excess | {key}", (bound - exact) / abs(exact))
+        print(f"{family:>6} {n:>5} {dname:>7} {looks:>5} median fit_s {np.median(walls):.1f}")
+
+
+def setup_time(args):
+    """The time of ``ROACertifier._prepare`` alone, the case built untimed."""
+    print(f"\n## Set-up of a fit (ROACertifier._prepare), median of {args.repeats}  "
+          f"[{load()}]")
+    print(f"{'case':>6} {'N':>5} {'dtype':>7} {'setup_s':>8}")
+    for family, n, dname in itertools.product(args.setup_cases, args.setup_dims,
+                                              args.dtypes):
+        case = dense_case(n) if family == "linear" else cubic_case(n)
+        times = []
+        for _ in range(args.repeats):
+            cert = ROACertifier(sampler=LangevinSampler(dtype=dname, device=DEVICE),
+                                random_state=0)
+            t0 = time.perf_counter()
+            cert._prepare(case.system, case.V)
+            times.append(time.perf_counter() - t0)
+        emit(f"setup time | {family} N={n} {dname}", np.median(times), "s")
+        print(f"{family:>6} {n:>5} {dname:>7} {np.median(times):>8.2f}", flush=True)
 
 
 RSS_CHILD = """
@@ -413,13 +471,29 @@ def rss(args):
     for budget in args.rss_budgets:
         out = subprocess.run([sys.executable, "-c", RSS_CHILD, str(args.rss_dim),
                               str(args.rss_chains), str(budget * 2**20)],
-                             capture_output=True, text=True, check=True).stdout.split()
+                             capture_output=True, text=True, check=True,
+                             env=child_env()).stdout.split()
         base, peak, chunks, secs = float(out[0]), float(out[1]), int(out[2]), float(out[3])
+        emit(f"peak RSS | N={args.rss_dim} chains={args.rss_chains} budget={budget}MiB", peak,
+             "MiB")
         print(f"{budget:>10} {chunks:>6} {base:>14.0f} {peak:>12.0f} {secs:>8.1f}", flush=True)
 
 
-def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+PARTS = ("throughput", "breakdown", "tail", "fit", "rss", "setup", "core", "autograd-cost",
+         "lyapunov", "warm-start")
+GEMM_PARTS = ("throughput", "breakdown", "tail", "fit", "rss")
+
+QUICK = dict(dims=[100], chains=[256], dtypes=["float64"], autograd_dims=[100], steps=10,
+             repeats=1, fit_dims=[10], rss_dim=200, rss_chains=256, rss_budgets=[64],
+             setup_dims=[100], core_dims=[10], lyapunov_dims=[200], lyapunov_repeats=1,
+             warm_cases=["vdp"], warm_seeds=1)
+
+
+def add_arguments(ap):
+    ap.add_argument("--parts", nargs="+", default=list(PARTS), choices=PARTS,
+                    help="the parts to run (default: all)")
+    ap.add_argument("--skip", nargs="*", default=[], choices=PARTS,
+                    help="parts not to run")
     ap.add_argument("--dims", type=int, nargs="+", default=[100, 500, 1000, 2000])
     ap.add_argument("--chains", type=int, nargs="+", default=[1024, 4096])
     ap.add_argument("--dtypes", nargs="+", default=["float64", "float32"],
@@ -431,6 +505,7 @@ def main(argv=None):
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--confidence", type=float, default=0.9999)
     ap.add_argument("--fit-dims", type=int, nargs="*", default=[500, 2000])
+    ap.add_argument("--fit-cases", nargs="+", default=["linear"], choices=["linear", "cubic"])
     ap.add_argument("--fit-dtypes", nargs="+", default=["float64"], choices=list(DTYPES))
     ap.add_argument("--fit-repeats", type=int, default=1)
     ap.add_argument("--fit-looks", nargs="+", default=["auto"],
@@ -439,36 +514,60 @@ def main(argv=None):
     ap.add_argument("--rss-chains", type=int, default=4096)
     ap.add_argument("--rss-budgets", type=int, nargs="*", default=[512, 4096],
                     help="memory_budget values in MiB (empty: skip)")
-    ap.add_argument("--threads", type=int, default=None)
+    ap.add_argument("--setup-dims", type=int, nargs="+", default=[500, 2000])
+    ap.add_argument("--setup-cases", nargs="+", default=["linear"],
+                    choices=["linear", "cubic"])
+    ap.add_argument("--core-dims", type=int, nargs="+", default=[10, 100, 500])
+    ap.add_argument("--core-repeats", type=int, default=1, help="seeds per N of part core")
+    ap.add_argument("--core-region", default="sublevel", choices=["sublevel", "boundary"])
+    ap.add_argument("--core-chains", type=int, default=1024)
+    ap.add_argument("--lyapunov-dims", type=int, nargs="+", default=[500, 1000, 2000])
+    ap.add_argument("--lyapunov-repeats", type=int, default=3)
+    ap.add_argument("--scipy-max", type=int, default=2000,
+                    help="largest n at which scipy's Lyapunov solver runs too (its "
+                         "triangular stage takes minutes beyond)")
+    ap.add_argument("--warm-cases", nargs="+", default=["vdp", "cubic-100-s0"])
+    ap.add_argument("--warm-seeds", type=int, default=3)
+    ap.add_argument("--warm-confidence", type=float, default=0.99)
     ap.add_argument("--device", default="cpu",
-                    help='torch device of every section but rss, e.g. "cuda"')
-    ap.add_argument("--skip", nargs="*", default=[],
-                    choices=["throughput", "breakdown", "tail", "fit", "rss"])
-    args = ap.parse_args(argv)
+                    help='torch device of the parts throughput to fit and setup, e.g. "cuda"')
+
+
+def run(args):
     global DEVICE
     DEVICE = args.device
     if torch.device(DEVICE).type == "cuda" and not torch.cuda.is_available():
         sys.exit("--device cuda: CUDA is not available on this machine")
-    if args.threads:
-        torch.set_num_threads(args.threads)
+    parts = [p for p in args.parts if p not in args.skip]
     gpu = (f" | {torch.cuda.get_device_name()}" if torch.device(DEVICE).type == "cuda"
            else "")
-    print(f"# roacert bench_throughput | device {DEVICE}{gpu} | torch {torch.__version__} | "
-          f"threads {torch.get_num_threads()} | cpus {os.cpu_count()} | "
-          f"{platform.processor() or platform.machine()} | {load()}")
-    for dname, dt in DTYPES.items():
-        print(f"GEMM 2048^3 {dname}: {gemm_rate(2048, 2048, 2048, dt, args.repeats):.1f} GFLOP/s")
-    if "throughput" not in args.skip:
+    print(f"throughput: device {DEVICE}{gpu} | parts {' '.join(parts)}")
+    if set(parts) & set(GEMM_PARTS):
+        for dname, dt in DTYPES.items():
+            rate = gemm_rate(2048, 2048, 2048, dt, args.repeats)
+            emit(f"GEMM 2048^3 | {dname}", rate, "GFLOP/s")
+            print(f"GEMM 2048^3 {dname}: {rate:.1f} GFLOP/s")
+    if "throughput" in parts:
         throughput(args)
-    if "breakdown" not in args.skip:
+    if "breakdown" in parts:
         breakdown(args)
-    if "tail" not in args.skip:
+    if "tail" in parts:
         tail_fit(args)
-    if "fit" not in args.skip and args.fit_dims:
+    if "fit" in parts and args.fit_dims:
         full_fit(args)
-    if "rss" not in args.skip and args.rss_budgets:
+    if "rss" in parts and args.rss_budgets:
         rss(args)
-
-
-if __name__ == "__main__":
-    main()
+    if "setup" in parts:
+        setup_time(args)
+    if "core" in parts:
+        print(f"\n## Fits on dense linear systems at the default confidence  [{load()}]")
+        core_fits(args.core_dims, args.core_repeats, args.core_region, args.core_chains)
+    if "autograd-cost" in parts:
+        print(f"\n## The autograd path against the quadratic one, 2-D  [{load()}]")
+        autograd_cost()
+    if "lyapunov" in parts:
+        print(f"\n## Lyapunov solve and dense-case construction  [{load()}]")
+        lyapunov_study(args.lyapunov_dims, args.lyapunov_repeats, args.scipy_max)
+    if "warm-start" in parts:
+        print(f"\n## Warm starts between search levels, off and on  [{load()}]")
+        warm_start_study(args.warm_cases, args.warm_seeds, args.warm_confidence)

@@ -28,20 +28,20 @@ memory.
 
 Usage::
 
-    python benchmarks/scalability.py       # full: N up to 2000, 10 min budget per task
-    python benchmarks/scalability.py --dims 2 5 10 20 50 100 200 --budget 180
-    python benchmarks/scalability.py --pipelines roacert64 sos --cubic-dims 10 50
+    python -m benchmarks scalability       # full: N up to 2000, 10 min budget per task
+    python -m benchmarks scalability --quick   # N = 2 and 5 (cubic 2), roacert64 and SOS
+    python -m benchmarks scalability --dims 2 5 10 20 50 100 200 --budget 180
+    python -m benchmarks scalability --pipelines roacert64 sos --cubic-dims 10 50
 
-Writes ``scalability.csv``, ``scalability.md``, ``scalability.png`` and ``levels.csv``
-(every level a roacert task tried: stage, status, bound, largest value seen, time)
-under ``--out``.
+Writes ``scalability.csv``, ``scalability.md``, ``scalability.png`` and
+``scalability_levels.csv`` (every level a roacert task tried: stage, status, bound,
+largest value seen, time) under ``--out`` (names with ``--tag``'s suffix).
 """
 
 import argparse
 import json
 import math
 import os
-import platform
 import resource
 import signal
 import subprocess
@@ -49,6 +49,12 @@ import sys
 import time
 
 import numpy as np
+
+from benchmarks._env import child_env
+from benchmarks._metrics import emit
+
+QUICK = dict(dims=[2, 5], cubic_dims=[2], pipelines=["roacert64", "sos"],
+             cubic_pipelines=["roacert64"], budget=120.0)
 
 LINEAR_PIPELINES = ["roacert64", "roacert32", "sos", "drake"]
 CUBIC_PIPELINES = ["roacert64", "sos", "drake"]
@@ -133,13 +139,13 @@ def run_task(family, pipeline, n, seed):
 
 def launch(family, pipeline, n, seed, budget):
     """Run one task in a subprocess under ``budget`` seconds."""
-    cmd = [sys.executable, os.path.abspath(__file__), "--task", family, pipeline, str(n),
-           str(seed)]
+    cmd = [sys.executable, "-m", "benchmarks.suites.scalability", "--task", family, pipeline,
+           str(n), str(seed)]
     t0 = time.perf_counter()
     base = dict(family=family, pipeline=pipeline, N=n, seed=seed)
     # A session of its own, so that a timeout kills the task's children too (Drake).
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            start_new_session=True)
+                            start_new_session=True, env=child_env())
     try:
         stdout, stderr = proc.communicate(timeout=budget)
     except subprocess.TimeoutExpired:
@@ -168,10 +174,7 @@ def fmt(x, spec):
     return format(x, spec)
 
 
-def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--task", nargs=4, metavar=("FAMILY", "PIPELINE", "N", "SEED"),
-                    help=argparse.SUPPRESS)
+def add_arguments(ap):
     ap.add_argument("--dims", type=int, nargs="+",
                     default=[2, 5, 10, 20, 50, 100, 200, 500, 1000, 2000])
     ap.add_argument("--cubic-dims", type=int, nargs="+", default=[2, 10, 50, 100, 200, 500])
@@ -179,21 +182,14 @@ def main(argv=None):
     ap.add_argument("--pipelines", nargs="+", default=LINEAR_PIPELINES)
     ap.add_argument("--cubic-pipelines", nargs="+", default=CUBIC_PIPELINES)
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--out", default=os.path.join(os.path.dirname(__file__), "results"))
-    args = ap.parse_args(argv)
 
-    if args.task:
-        family, pipeline, n, seed = args.task
-        print(json.dumps(run_task(family, pipeline, int(n), int(seed)), default=float))
-        return
 
+def run(args):
     import pandas as pd
     import torch
 
-    os.makedirs(args.out, exist_ok=True)
-    print(f"# roacert scalability | torch {torch.__version__} | {platform.machine()} | "
-          f"cpus {os.cpu_count()} | cuda {torch.cuda.is_available()} | budget "
-          f"{args.budget:.0f} s/task | load {os.getloadavg()}", flush=True)
+    print(f"scalability: budget {args.budget:.0f} s/task | cuda {torch.cuda.is_available()}",
+          flush=True)
     rows, level_rows = [], []
     for family, pipelines, dims in (("linear", args.pipelines, args.dims),
                                     ("cubic", args.cubic_pipelines, args.cubic_dims)):
@@ -205,6 +201,13 @@ def main(argv=None):
                     level_rows.append(dict(family=family, pipeline=pipeline, N=n, k=k,
                                            **level))
                 rows.append(r)
+                key = f"{family} {pipeline} N={n}"
+                emit(f"time | {key}", r.get("time_s"), "s")
+                emit(f"case time | {key}", r.get("setup_s"), "s")
+                emit(f"level | {key}", r.get("level"))
+                emit(f"certified | {key}", float(r["status"] == "certified"))
+                if "peak_rss_mb" in r:
+                    emit(f"peak RSS | {key}", r["peak_rss_mb"], "MB")
                 print(f"  {family:<6} {pipeline:<9} N={n:<5} {r['status']:<28} "
                       f"time={fmt(r.get('time_s'), '.1f')}s level={fmt(r.get('level'), '.6g')} "
                       f"bound={fmt(r.get('bound'), '.6g')} exact_sup="
@@ -213,9 +216,10 @@ def main(argv=None):
                 if r["status"] != "certified":
                     break
     df = pd.DataFrame(rows)
-    df.to_csv(os.path.join(args.out, "scalability.csv"), index=False)
+    df.to_csv(os.path.join(args.out, f"scalability{args.tag}.csv"), index=False)
     # every level a roacert task tried, in order, with its stage, status and time
-    pd.DataFrame(level_rows).to_csv(os.path.join(args.out, "levels.csv"), index=False)
+    pd.DataFrame(level_rows).to_csv(
+        os.path.join(args.out, f"scalability{args.tag}_levels.csv"), index=False)
 
     lines = ["| family | pipeline | N | status | time (s) | case (s) | level | exact level | "
              "bound sup Vdot/V | exact sup Vdot/V | peak RSS (MB) | load |",
@@ -238,7 +242,7 @@ def main(argv=None):
             lines.append(f"| {family} | {pipeline} | {best if best else 'none'} "
                          f"(largest tried {tried}) |")
     text = "\n".join(lines)
-    with open(os.path.join(args.out, "scalability.md"), "w") as fh:
+    with open(os.path.join(args.out, f"scalability{args.tag}.md"), "w") as fh:
         fh.write(text + "\n")
     print()
     print(text)
@@ -260,10 +264,19 @@ def main(argv=None):
     ax.set_title("Scalability (2 shared CPU cores)")
     ax.legend(fontsize=8)
     fig.tight_layout()
-    path = os.path.join(args.out, "scalability.png")
+    path = os.path.join(args.out, f"scalability{args.tag}.png")
     fig.savefig(path, dpi=130)
     print(f"figure: {path}")
 
 
+def _task_main(argv=None):
+    """One task, in the subprocess :func:`launch` starts: its result as a JSON line."""
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--task", nargs=4, metavar=("FAMILY", "PIPELINE", "N", "SEED"),
+                    required=True)
+    family, pipeline, n, seed = ap.parse_args(argv).task
+    print(json.dumps(run_task(family, pipeline, int(n), int(seed)), default=float))
+
+
 if __name__ == "__main__":
-    main()
+    _task_main()

@@ -15,7 +15,7 @@ cubic-N, cubic-N-sS
     or ``S``), ``V = |x|^2``; exact level ``min_i a_i / b_i``. Its ``2N`` vertices are
     local maxima of different heights, and in some instances the highest one has a
     basin too small for the chains (``cubic-100-s0``, ``cubic-200-s0``: the instances of
-    ``benchmarks/scalability.py``).
+    the scalability suite).
 bump-N (the hard case)
     ``f(x) = -x + 0.1 |x|^2 x + A exp(-|x - c|^2 / (2 w^2)) x`` with ``V = |x|^2``:
     ``Vdot = 2 |x|^2 (-1 + 0.1 |x|^2 + A exp(-|x - c|^2 / (2 w^2)))``. Outside the bump
@@ -31,11 +31,10 @@ certifying run (``history_`` column ``warning``) flagged it.
 
 Usage::
 
-    python benchmarks/audit.py --quick          # few seeds, minutes
-    python benchmarks/audit.py --runs 50        # the full audit
+    python -m benchmarks audit --quick          # 5 runs per case, minutes
+    python -m benchmarks audit --runs 50        # the full audit
 """
 
-import argparse
 import time
 
 import numpy as np
@@ -43,6 +42,7 @@ import torch
 from scipy.optimize import brentq
 from scipy.stats import beta
 
+from benchmarks._metrics import emit
 from roacert import LangevinSampler, ROACertifier
 from roacert.ground_truth import separable_cubic_case
 from roacert.lyapunov import QuadraticLyapunov
@@ -130,28 +130,30 @@ def audit(name, runs, confidence, n_chains):
                 median_s=float(np.median(times)))
 
 
-def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="5 runs per case")
+def add_arguments(ap):
     ap.add_argument("--runs", type=int, default=30)
     ap.add_argument("--confidence", type=float, default=0.99)
     ap.add_argument("--n-chains", type=int, default=1024)
     ap.add_argument("--cases", nargs="+",
                     default=["vdp-quad", "cubic-10", "bump-2", "bump-10"])
-    args = ap.parse_args(argv)
-    runs = 5 if args.quick else args.runs
-    print(f"# roacert audit | confidence {args.confidence} | chains {args.n_chains} | "
-          f"torch threads {torch.get_num_threads()}")
+
+
+QUICK = dict(runs=5)
+
+
+def run(args):
+    runs = args.runs
+    print(f"audit: confidence {args.confidence} | chains {args.n_chains}")
     print("| case | exact level | runs | false certificates | 95% CI | nominal rate | "
           "flagged by evidence | median level / exact | median fit s |")
     print("|---|---|---|---|---|---|---|---|---|")
     for name in args.cases:
         r = audit(name, runs, args.confidence, args.n_chains)
+        emit(f"false certificates | {name}", r["false"])
+        emit(f"median level / exact | {name}", r["median_share"])
+        emit(f"median fit time | {name}", r["median_s"], "s")
         print(f"| {r['case']} | {r['exact']:.6g} | {r['runs']} | {r['false']} | "
               f"[{r['lo']:.3f}, {r['hi']:.3f}] | {r['nominal']:.3g} | "
               f"{r['flagged']}/{r['false']} | {r['median_share']:.4f} | {r['median_s']:.1f} |",
               flush=True)
 
-
-if __name__ == "__main__":
-    main()

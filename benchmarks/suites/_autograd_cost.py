@@ -1,4 +1,5 @@
-"""What the autograd path costs against the structured one on a small 2-D problem.
+"""What the autograd path costs against the structured one on a small 2-D problem (part
+``autograd-cost``).
 
 The softening Duffing oscillator ``dx1/dt = x2, dx2/dt = -x1 + x1^3 - 0.5 x2`` with
 the quadratic candidate of its linearization (the quadratic path) and with
@@ -6,18 +7,17 @@ the quadratic candidate of its linearization (the quadratic path) and with
 black box: the autograd path). Each fit runs 256 chains at the default 0.99; the
 table gives the time of every level and the fit's wall time.
 
-Usage::
+A part of the throughput suite::
 
-    python benchmarks/autograd_cost.py
+    python -m benchmarks throughput --parts autograd-cost
 """
 
-import os
-import platform
 import time
 
 import numpy as np
 import torch
 
+from benchmarks._metrics import emit
 from roacert import LangevinSampler, ROACertifier
 from roacert.lyapunov import QuadraticLyapunov
 from roacert.systems import ODESystem
@@ -40,10 +40,7 @@ class NeuralV(torch.nn.Module):
         return torch.einsum("bi,ij,bj->b", x, self.P.to(x.dtype), x) + 0.1 * g ** 2
 
 
-def main():
-    load = " ".join(f"{v:.2f}" for v in os.getloadavg())
-    print(f"# roacert autograd_cost | torch {torch.__version__} | threads "
-          f"{torch.get_num_threads()} | {platform.machine()} | load {load}")
+def autograd_cost():
     system = ODESystem(duffing, dim=2)
     Vq = QuadraticLyapunov.from_linearization(system)
     for name, V in (("quadratic", Vq), ("quadratic + tanh net", NeuralV(Vq.P).double())):
@@ -53,10 +50,9 @@ def main():
         wall = time.perf_counter() - t0
         h = cert.history_
         ok = h[h.status == "certified"].time_s.to_numpy()
+        emit(f"autograd-cost fit time | {name}", wall, "s")
+        emit(f"autograd-cost median certified level time | {name}", np.median(ok), "s")
         print(f"{name:>22}: rho {cert.certified_rho_:.6g}, fit {wall:.1f} s, "
               f"{len(h)} levels; certified levels {np.min(ok):.2f}-{np.max(ok):.2f} s each "
               f"({len(ok)})")
 
-
-if __name__ == "__main__":
-    main()

@@ -38,26 +38,31 @@ Four studies, each printed as a table:
 ``timing``
     Time per level of the default bound + goodness of fit at 100 blocks and
     confidence 0.9999 (target <= 1 s).
+``core-limit``
+    Levels whose supremum of ``Vdot / V`` is the limit at the origin (a stabilising
+    cubic, :mod:`benchmarks.suites._core_limit`): how often the chains' bound falls
+    below it, and the levels' status with the core floor.
 
 Usage::
 
-    python benchmarks/coverage.py --quick          # a few minutes on 2 busy cores
-    python benchmarks/coverage.py                  # full study (tens of minutes)
-    python benchmarks/coverage.py --quick --only synthetic gof
-    python benchmarks/coverage.py --only synthetic --reps 2000 --methods "order_stat(true a)"
+    python -m benchmarks coverage --quick          # a few minutes on 2 busy cores
+    python -m benchmarks coverage                  # full study (tens of minutes)
+    python -m benchmarks coverage --quick --only synthetic gof
+    python -m benchmarks coverage --only synthetic --reps 2000 --methods "order_stat(true a)"
+    python -m benchmarks coverage --only core-limit --core-seeds 4
 
 Timings are wall-clock on a shared machine: the load average is printed with them.
 """
 
-import argparse
 import math
-import os
-import platform
 import time
 
 import numpy as np
 from scipy import stats
 
+from benchmarks._env import load_text as load
+from benchmarks._metrics import emit
+from benchmarks.suites._core_limit import core_limit_study
 from roacert.tail import (
     GEVTailEstimator,
     gev_fit,
@@ -72,13 +77,6 @@ from roacert.tail._gev import gev_ppf, gev_rvs
 
 BLOCK = 8
 CONFIDENCES = (0.9, 0.99)
-
-
-def load():
-    try:
-        return "load %.2f %.2f %.2f" % os.getloadavg()
-    except OSError:  # pragma: no cover
-        return "load n/a"
 
 
 def clopper_pearson(k, n, level=0.95):
@@ -98,7 +96,7 @@ def synthetic_sample(xi, n, rng):
     """Raw values (n, BLOCK) whose row maxima are exactly GEV(0, 1, xi)."""
     u = rng.uniform(size=(n, BLOCK))
     # each raw value has the law G^(1/BLOCK), so a maximum of BLOCK of them has G
-    # (before session 12: u^(1/BLOCK), raw values G^BLOCK and maxima G^(BLOCK^2), a
+    # (u^(1/BLOCK) instead would give raw values G^BLOCK and maxima G^(BLOCK^2), a
     # GEV of the same shape and endpoint, scale BLOCK^(2 xi): the same coverage
     # indicators, relative excesses shrunk by that factor)
     raw = gev_ppf(u ** BLOCK, xi, 0.0, 1.0)
@@ -235,6 +233,10 @@ def print_synthetic(rows):
           f"{'CP95 interval':>15} {'ok':>3} {'inf':>5} {'exc_mean':>9} {'exc_med':>9} "
           f"{'ms/fit':>7}")
     for r in rows:
+        key = f"xi={r['xi']} n={r['n']} {r['method']} conf={r['conf']}"
+        emit(f"coverage | {key}", r["cover"])
+        emit(f"median excess | {key}", r["exc_med"])
+        emit(f"time per fit | {key}", r["ms"], "ms")
         ok = "yes" if r["hi"] >= r["conf"] else "NO"
         print(f"{r['xi']:>5} {r['n']:>4} {r['method']:<24} {r['conf']:>5} "
               f"{r['cover']:>6.3f} [{r['lo']:.3f}, {r['hi']:.3f}] {ok:>3} {r['inf']:>5.2f} "
@@ -308,6 +310,8 @@ def print_gof(rows):
     print(f"{'case':<28} {'reps':>5} {'KS':>6} {'CvM':>6} {'AD':>6} {'KS plug-in':>10}   "
           "(rejection rate at 5%; plug-in: fitted parameters in scipy's KS, the paper's)")
     for r in rows:
+        for test in GOF_COLUMNS:
+            emit(f"rejection rate | {r['case']} {test}", r[test])
         print(f"{r['case']:<28} {r['reps']:>5} {r['ks']:>6.3f} {r['cvm']:>6.3f} "
               f"{r['ad']:>6.3f} {r['ks_plugin']:>10.3f}")
     alt = [r for r in rows if not r["case"].startswith("H0")]
@@ -369,6 +373,10 @@ def e2e_study(quick, seeds):
         # A certified level above rho* is wrong; below rho* every status is allowed.
         wrong = sum(lr.certified and ex >= 0 for lr, ex, _ in res)
         st = ", ".join(f"{k} {v}" for k, v in sorted(statuses.items()))
+        key = f"{kind} N={N}" + (f" rho/rho*={frac}" if frac else "")
+        emit(f"bound covers | {key}", np.mean(valid) if valid else None)
+        emit(f"median excess | {key}", np.median(exc) if exc else None)
+        emit(f"time per level | {key}", np.mean([d for _, _, d in res]), "s")
         vtxt = f"{sum(valid)}/{len(valid)}" if valid else "-"
         print(f"{kind:<22} {N:>4} {('%.2f' % frac) if frac else '-':>8} {len(res):>4} "
               f"{vtxt:>12} {sum(lr.certified for lr, _, _ in res):>9} {st:<28} "
@@ -392,6 +400,8 @@ def e2e_study(quick, seeds):
             cert.fit(case.system, case.V)
             dt = time.perf_counter() - t0
             ratio = cert.certified_rho_ / case.rho_star
+            emit(f"fit level / exact | separable_cubic N={N} seed={s}", ratio)
+            emit(f"fit time | separable_cubic N={N} seed={s}", dt, "s")
             print(f"{N:>4} {s:>4} {cert.certified_rho_:>13.5g} {case.rho_star:>8.5g} "
                   f"{ratio:>6.3f} {str(ratio <= 1.0):>5} {len(cert.history_):>6} {dt:>7.1f}")
     return rows
@@ -417,6 +427,7 @@ def basins_study(reps, seed=3, n=1024, block=8, conf=0.99, d=10):
                                       allow_atoms=True).value
             covered += b >= 0.0
         lo, hi = clopper_pearson(covered, reps)
+        emit(f"coverage | top basin {hits_expected}/{n} chains", covered / reps)
         print(f"{f'{hits_expected}/{n}':>36} {covered / reps:>9.3f} [{lo:.3f}, {hi:.3f}] "
               f"{1 - (1 - p) ** n:>10.3f}")
     print(f"nominal {conf}; escape_mass at delta = 1e-4: ln(1e4)/{n} = {math.log(1e4) / n:.4f} "
@@ -443,6 +454,8 @@ def basins_study(reps, seed=3, n=1024, block=8, conf=0.99, d=10):
                                           allow_atoms=True).value
                 covered += b >= 0.0
             lo, hi = clopper_pearson(covered, reps)
+            emit(f"coverage | spread/gap={ratio:g} top basin {hits_expected}/{n} chains",
+                 covered / reps)
             print(f"{ratio:>12g} {f'{hits_expected}/{n}':>20} {covered / reps:>9.3f} "
                   f"[{lo:.3f}, {hi:.3f}] {1 - (1 - p) ** n:>10.3f}")
 
@@ -457,24 +470,31 @@ def timing_study(repeats=5):
             t0 = time.perf_counter()
             GEVTailEstimator(confidence=0.9999, random_state=r).fit(x, dimension=2)
             ts.append(time.perf_counter() - t0)
+        emit(f"time per level | xi={xi} n=100 conf=0.9999", np.median(ts), "s")
         print(f"{xi:>5} {100:>4} {0.9999:>7} {199:>5} {np.median(ts):>16.3f} {max(ts):>8.3f}")
 
 
-def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="small repetitions (minutes)")
-    ap.add_argument("--only", nargs="+",
-                    choices=["synthetic", "gof", "e2e", "basins", "timing"],
-                    default=["synthetic", "gof", "e2e", "basins", "timing"])
+STUDIES = ["synthetic", "gof", "e2e", "basins", "timing", "core-limit"]
+
+
+def add_arguments(ap):
+    ap.add_argument("--only", nargs="+", choices=STUDIES, default=STUDIES,
+                    help="the studies to run (default: all; --quick makes each small)")
     ap.add_argument("--reps", type=int, default=None, help="repetitions of synthetic/gof")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--methods", nargs="+", choices=SYNTHETIC_METHODS,
                     default=list(SYNTHETIC_METHODS),
                     help="bounds of the synthetic study (the work the others need is skipped)")
-    args = ap.parse_args(argv)
+    ap.add_argument("--core-seeds", type=int, default=4,
+                    help="seeds per case and level of the core-limit study")
+
+
+QUICK = dict(core_seeds=1)
+
+
+def run(args):
     q = args.quick
-    print(f"# roacert coverage study | {'quick' if q else 'full'} | numpy {np.__version__} | "
-          f"{platform.machine()} | {os.cpu_count()} cpus | {load()}")
+    print(f"coverage study | {'quick' if q else 'full'}")
     if "timing" in args.only:
         print("\n## Time per level: GEVTailEstimator().fit(100 maxima, dimension=2), "
               "bound + goodness of fit")
@@ -509,7 +529,9 @@ def main(argv=None):
         t0 = time.perf_counter()
         basins_study(reps)
         print(f"# {time.perf_counter() - t0:.0f} s  [{load()}]")
-
-
-if __name__ == "__main__":
-    main()
+    if "core-limit" in args.only:
+        print(f"\n## (e) Levels whose supremum is the limit at the origin: {args.core_seeds} "
+              f"seeds per case and level  [{load()}]")
+        t0 = time.perf_counter()
+        core_limit_study(args.core_seeds)
+        print(f"# {time.perf_counter() - t0:.0f} s  [{load()}]")

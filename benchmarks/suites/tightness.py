@@ -15,16 +15,16 @@ hinge training; roacert's level training of Dict-Gram. dReal is tried once (impo
 
 Usage::
 
-    python benchmarks/vdp_tightness.py                 # all rows (~5-10 min on 2 busy cores)
-    python benchmarks/vdp_tightness.py --no-drake --out benchmarks/results
+    python -m benchmarks tightness                 # all rows (~5-10 min on 2 busy cores)
+    python -m benchmarks tightness --quick         # quadratic and SOS degree 6, no Drake
+    python -m benchmarks tightness --no-drake --out benchmarks/results
+    python -m benchmarks tightness --render a.csv b.csv   # Markdown of stored rows
 
-Writes ``vdp_tightness.csv``, ``vdp_tightness.md`` and ``vdp_tightness.png`` under
-``--out``.
+Writes ``tightness.csv``, ``tightness.md`` and ``tightness.png`` under ``--out``
+(names with ``--tag``'s suffix).
 """
 
-import argparse
 import os
-import platform
 import subprocess
 import sys
 import time
@@ -33,9 +33,13 @@ import numpy as np
 import pandas as pd
 import torch
 
+from benchmarks._env import load_text
+from benchmarks._metrics import emit
 from roacert import BisectionSearch, ROACertifier
 from roacert.lyapunov import DictGramLyapunov, QuadraticLyapunov, exact_level_2d
 from roacert.systems import VanDerPol
+
+QUICK = dict(only=["quadratic", "SOS deg 6"], sos_degrees=[6], no_drake=True)
 
 
 def level_area(V, rho, r_max=4.0, n_r=2000, n_theta=2000):
@@ -90,9 +94,7 @@ def to_markdown(rows):
     return "\n".join(md)
 
 
-def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", default=os.path.join(os.path.dirname(__file__), "results"))
+def add_arguments(ap):
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--rtol", type=float, default=0.002,
                     help="relative width at which roacert's bisection stops")
@@ -102,23 +104,22 @@ def main(argv=None):
     ap.add_argument("--only", nargs="+", default=None, metavar="NAME",
                     help="certify only the candidates whose name starts with one of these "
                          "(e.g. 'SOS deg 8'); the others are still synthesised if needed")
-    ap.add_argument("--tag", default="", help="suffix of the output file names")
     ap.add_argument("--render", nargs="+", metavar="CSV", default=None,
                     help="only print the Markdown table of these CSV files (concatenated)")
-    args = ap.parse_args(argv)
+
+
+def run(args):
     if args.render:
         df = pd.concat([pd.read_csv(f, keep_default_na=False, na_values=[""])
                         for f in args.render])
         print(to_markdown(df.to_dict("records")))
         return
-    os.makedirs(args.out, exist_ok=True)
     system = VanDerPol()
     t0 = time.perf_counter()
     true_area = system.roa_area()
     cycle = system.limit_cycle(2000)
-    print(f"# Van der Pol tightness | torch {torch.__version__} | threads "
-          f"{torch.get_num_threads()} | {platform.machine()} | load {os.getloadavg()} | "
-          f"true ROA area {true_area:.5f} (limit cycle, {time.perf_counter() - t0:.1f} s)")
+    print(f"Van der Pol tightness: true ROA area {true_area:.5f} (limit cycle, "
+          f"{time.perf_counter() - t0:.1f} s)")
 
     rows, curves = [], {}
 
@@ -129,6 +130,10 @@ def main(argv=None):
                          exact_share=exact[1] / true_area,
                          level_vs_exact=rho / exact[0] if np.isfinite(rho) else np.nan,
                          note=note))
+        key = f"{candidate} | {certifier}"
+        emit(f"level / exact | {key}", rows[-1]["level_vs_exact"])
+        emit(f"share | {key}", share)
+        emit(f"time | {key}", wall, "s")
         print(f"  {candidate:<22} {certifier:<16} level={rho:<10.6g} share={share:.4f} "
               f"exact={exact[0]:.6g} ({exact[1] / true_area:.4f}) {wall:.1f}s {note}",
               flush=True)
@@ -208,14 +213,14 @@ def main(argv=None):
                          level_vs_exact=np.nan, note=f"does not import: {dreal_status()}"))
 
     df = pd.DataFrame(rows)
-    df.to_csv(os.path.join(args.out, f"vdp_tightness{args.tag}.csv"), index=False)
+    df.to_csv(os.path.join(args.out, f"tightness{args.tag}.csv"), index=False)
     text = to_markdown(rows)
 
-    with open(os.path.join(args.out, f"vdp_tightness{args.tag}.md"), "w") as fh:
+    with open(os.path.join(args.out, f"tightness{args.tag}.md"), "w") as fh:
         fh.write(text + "\n")
     print()
     print(text)
-    print(f"\ntrue ROA area {true_area:.5f}; load {os.getloadavg()}; total "
+    print(f"\ntrue ROA area {true_area:.5f}; {load_text()}; total "
           f"{time.perf_counter() - t0:.0f} s")
 
     import matplotlib
@@ -246,10 +251,7 @@ def main(argv=None):
     ax.set_title("Reversed Van der Pol: roacert-certified level sets")
     ax.legend(loc="lower left", fontsize=8)
     fig.tight_layout()
-    path = os.path.join(args.out, f"vdp_tightness{args.tag}.png")
+    path = os.path.join(args.out, f"tightness{args.tag}.png")
     fig.savefig(path, dpi=130)
     print(f"figure: {path}")
 
-
-if __name__ == "__main__":
-    main()
