@@ -17,7 +17,6 @@ from roacert.ground_truth import linear_quadratic_case
 from roacert.sampling import _fused, _langevin, _noise
 
 
-
 @pytest.fixture(scope="module")
 def bench():
     try:

@@ -144,7 +144,9 @@ def run(args):
     cands.append(("quadratic (lin.)", V, 0.0, "Lyapunov equation"))
     # 2. SOS alternation.
     try:
-        from roacert.baselines.sos import SOSRegionOfAttraction, sos_level
+        from roacert.baselines.sos import SOSRegionOfAttraction, _require_cvxpy, sos_level
+
+        _require_cvxpy()  # the solver stack, imported only when a program is solved
         have_sos = True
     except ImportError as exc:  # pragma: no cover
         have_sos = False
