@@ -125,7 +125,9 @@ def main(argv):
         for label, ref in (("A", args.ref_a), ("B", args.ref_b)):
             if ref == ".":
                 head = _git(repo, "rev-parse", "HEAD")[:12]
-                trees[label], refs[label] = repo, f". ({head} and uncommitted changes)"
+                dirty = _git(repo, "status", "--porcelain", "--untracked-files=no")
+                trees[label] = repo
+                refs[label] = f". ({head}{' and uncommitted changes' if dirty else ''})"
                 continue
             sha = _git(repo, "rev-parse", "--verify", f"{ref}^{{commit}}")
             trees[label] = tmp / label
