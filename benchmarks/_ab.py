@@ -152,7 +152,8 @@ def main(argv):
                     sys.stderr.write(proc.stdout[-3000:] + proc.stderr[-3000:])
                     print(f"run {label}{rep} failed (exit {proc.returncode})", file=sys.stderr)
                     return 1
-                header, records = _metrics.read(run_out / f"{args.suite}.metrics.jsonl")
+                # one metrics file, SUITE.metrics.jsonl or with the suite's --tag suffix
+                header, records = _metrics.read(next(run_out.glob("*.metrics.jsonl")))
                 headers.setdefault(label, header)
                 runs[label].append(records)
                 print(f"run {rep} {label}: {wall:.1f} s, {len(records)} metrics, "

@@ -16,12 +16,11 @@ import time
 import numpy as np
 
 from benchmarks._metrics import emit
+from benchmarks.suites.audit import RHO_VDP
 from roacert import ROACertifier
 from roacert.ground_truth import separable_cubic_case
 from roacert.lyapunov import QuadraticLyapunov
 from roacert.systems import VanDerPol
-
-RHO_VDP = 2.304478
 
 
 def make_case(name):

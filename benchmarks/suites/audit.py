@@ -40,9 +40,9 @@ import time
 import numpy as np
 import torch
 from scipy.optimize import brentq
-from scipy.stats import beta
 
 from benchmarks._metrics import emit
+from benchmarks.suites.coverage import clopper_pearson
 from roacert import LangevinSampler, ROACertifier
 from roacert.ground_truth import separable_cubic_case
 from roacert.lyapunov import QuadraticLyapunov
@@ -82,13 +82,6 @@ class Bump:
 
         t0 = brentq(g, 0.0, 1.0)  # g(0) < 0 < g(1) = A - 0.9
         return t0 * t0
-
-
-def clopper_pearson(k, n, level=0.95):
-    a = (1 - level) / 2
-    lo = 0.0 if k == 0 else beta.ppf(a, k, n - k + 1)
-    hi = 1.0 if k == n else beta.ppf(1 - a, k + 1, n - k)
-    return lo, hi
 
 
 def make_case(name):
