@@ -14,6 +14,7 @@ from roacert import (
     LangevinSampler,
     ROACertifier,
 )
+from roacert._search_run import SearchRun
 from roacert.exceptions import NotAnEquilibriumError, SystemShapeError
 from roacert.lyapunov import QuadraticLyapunov
 from roacert.systems import ODESystem
@@ -207,10 +208,10 @@ def test_confirmation_shares_the_error_budget_between_its_candidates():
         calls.append((rho, stage, tests))
         return False
 
-    cert = ROACertifier()
-    cert.search_ = BisectionSearch(rtol=0.1)
-    cert.results_ = []
-    level, _ = cert._confirm(certify, 2.0)
+    run = SearchRun(None, BisectionSearch(rtol=0.1), [], random_state=0, warm_start=False,
+                    max_time=None, t_start=0.0, verbose=0)
+    run.certify = certify
+    level, _ = run.confirm(2.0)
     assert [c[2] for c in calls] == [3, 3, 3] and {c[1] for c in calls} == {"confirm"}
     # no certified search level in results_: the candidates are steps of rtol below
     assert [c[0] for c in calls] == pytest.approx([1.8, 1.62, 1.458])
@@ -321,11 +322,13 @@ def test_a_rejected_fit_or_a_zero_bound_never_certifies(bound, gof):
 
 def _scripted(monkeypatch, script):
     """Replace each level's work by the statuses of ``script``, in order."""
-    from roacert._certifier import LevelResult, _TimeBudgetExceeded
+    from roacert._level_test import LevelTest
+    from roacert._result import LevelResult
+    from roacert._search_run import _TimeBudgetExceeded
 
     calls = []
 
-    def fake(self, rho, steps, geometry, seed, stage, warm=None, tests=1):
+    def fake(self, rho, seed, stage, warm=None, tests=1):
         calls.append(rho)
         status = script[len(calls) - 1]
         if status == "timeout":
@@ -336,7 +339,7 @@ def _scripted(monkeypatch, script):
                           region="sublevel", stage=stage)
         return res, np.zeros((0, 2))
 
-    monkeypatch.setattr(ROACertifier, "_certify", fake)
+    monkeypatch.setattr(LevelTest, "__call__", fake)
     return calls
 
 

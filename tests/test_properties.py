@@ -6,7 +6,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from roacert import BisectionSearch, GEVTailEstimator, LangevinSampler, ROACertifier
-from roacert._certifier import STATUSES as STATUSES_ALL
+from roacert._result import STATUSES as STATUSES_ALL
 from roacert.lyapunov import QuadraticLyapunov, lie_derivative
 from roacert.systems import ODESystem
 from roacert.tail._gev import gev_rvs

@@ -13,6 +13,8 @@ from roacert import (
     LangevinSampler,
     ROACertifier,
 )
+from roacert._level_test import look_sizes
+from roacert._problem import check_problem
 from roacert.exceptions import (
     NonFiniteValueError,
     NotAnEquilibriumError,
@@ -118,12 +120,10 @@ def test_step_parameters_are_checked_before_the_problem_is_touched(params, match
 def test_looks_keep_at_least_k_order_block_maxima():
     sampler = LangevinSampler(n_chains=4096)
     blocks = BlockMaxima(block_size=8)
-    assert ROACertifier(looks=3)._look_sizes(sampler, 10, blocks) == [256, 1024, 4096]
+    assert look_sizes(3, sampler, 10, blocks) == [256, 1024, 4096]
     # the first look's 32 block maxima are too few for k_order = 40: it is dropped
-    assert ROACertifier(looks=3)._look_sizes(sampler, 10, blocks,
-                                             GEVTailEstimator(k_order=40)) == [1024, 4096]
-    assert ROACertifier(looks=2)._look_sizes(sampler, 10, blocks,
-                                             GEVTailEstimator(k_order=200)) is None
+    assert look_sizes(3, sampler, 10, blocks, GEVTailEstimator(k_order=40)) == [1024, 4096]
+    assert look_sizes(2, sampler, 10, blocks, GEVTailEstimator(k_order=200)) is None
 
 
 def test_steps_without_the_parameters_the_certifier_sets_are_refused():
@@ -267,12 +267,12 @@ def test_the_fit_and_check_equilibrium_accept_the_same_offsets():
         system = ODESystem(lambda x, c=offset: -x + c, dim=2)
         if ok:
             check_equilibrium(system)
-            ROACertifier()._check_problem(system, V2, torch.float64, "cpu")
+            check_problem(system, V2, torch.float64, "cpu")
         else:
             with pytest.raises(NotAnEquilibriumError):
                 check_equilibrium(system)
             with pytest.raises(NotAnEquilibriumError):
-                ROACertifier()._check_problem(system, V2, torch.float64, "cpu")
+                check_problem(system, V2, torch.float64, "cpu")
 
 
 def test_a_float32_torch_module_gets_an_error_that_says_what_to_do():
@@ -406,12 +406,15 @@ def test_a_level_refuted_by_its_confirmation_is_not_kept_when_the_budget_ends(
         refute_at, sleep, expected, monkeypatch):
     import types
 
-    import roacert._certifier as certifier_module
+    import roacert._certifier
+    import roacert._level_test
+    import roacert._search_run
 
     # the budget runs on the sampler's fake clock, not on this machine's speed
     _ScriptedSampler.calls, _ScriptedSampler.clock["t"] = 0, 0.0
-    monkeypatch.setattr(certifier_module, "time", types.SimpleNamespace(
-        perf_counter=lambda: _ScriptedSampler.clock["t"]))
+    clock = types.SimpleNamespace(perf_counter=lambda: _ScriptedSampler.clock["t"])
+    for module in (roacert._certifier, roacert._level_test, roacert._search_run):
+        monkeypatch.setattr(module, "time", clock)
     cert = ROACertifier(sampler=_ScriptedSampler(refute_at=refute_at, sleep=sleep),
                         search=_OneLevel(), max_time=1.0, random_state=0).fit(STABLE, V2)
     assert cert.certified_rho_ == expected

@@ -7,6 +7,7 @@ import torch
 from sklearn.base import clone
 
 from roacert import BlockMaxima, LangevinSampler, ROACertifier
+from roacert._level_test import decide, look_sizes
 from roacert._region import Region, linearization_directions, preconditioner
 from roacert.ground_truth import linear_quadratic_case, separable_cubic_case
 
@@ -82,19 +83,16 @@ def test_cubic_scalability_instance_is_not_falsely_certified():
 
 
 def test_look_sizes():
-    cert = ROACertifier(looks=2)
-    assert cert._look_sizes(LangevinSampler(n_chains=1024), 10) == [256, 1024]
+    assert look_sizes(2, LangevinSampler(n_chains=1024), 10) == [256, 1024]
     blocks = BlockMaxima(block_size=4)
-    assert ROACertifier(looks=3)._look_sizes(LangevinSampler(n_chains=1024), 10, blocks) == [
-        64, 256, 1024]
+    assert look_sizes(3, LangevinSampler(n_chains=1024), 10, blocks) == [64, 256, 1024]
     # with blocks of 8 (the default) a look needs 80 chains: the 64-chain one is dropped
-    assert ROACertifier(looks=3)._look_sizes(LangevinSampler(n_chains=1024), 10,
-                                             BlockMaxima()) == [256, 1024]
-    assert ROACertifier(looks=1)._look_sizes(LangevinSampler(), 500) is None
-    assert ROACertifier()._look_sizes(LangevinSampler(), 10) is None  # auto, small
-    assert ROACertifier()._look_sizes(LangevinSampler(n_chains=400), 50) == [100, 400]
-    assert ROACertifier()._look_sizes(LangevinSampler(n_chains=100), 50, blocks) is None
-    assert ROACertifier(looks=4)._look_sizes(LangevinSampler(n_chains=2), 5) is None
+    assert look_sizes(3, LangevinSampler(n_chains=1024), 10, BlockMaxima()) == [256, 1024]
+    assert look_sizes(1, LangevinSampler(), 500) is None
+    assert look_sizes("auto", LangevinSampler(), 10) is None  # auto, small
+    assert look_sizes("auto", LangevinSampler(n_chains=400), 50) == [100, 400]
+    assert look_sizes("auto", LangevinSampler(n_chains=100), 50, blocks) is None
+    assert look_sizes(4, LangevinSampler(n_chains=2), 5) is None
 
 
 def test_first_look_certifies_far_from_the_boundary():
@@ -174,7 +172,7 @@ def test_rounding_tie_above_the_bound_is_not_a_model_failure(gap, status):
     case = linear_quadratic_case(3, random_state=0)
     # the fit's own geometry: with the core limit of the positive definite quadratic
     # V (a region without it certifies nothing, since nothing covers the core)
-    region = ROACertifier()._prepare(case.system, case.V)[2].at_level(1.0)
+    region = ROACertifier()._prepare(case.system, case.V)[1].geometry.at_level(1.0)
     assert region.core_rate is not None and region.core_rate < -1.92
     values = np.full(512, -1.92)
     sample = SampleResult(values=values, local_maxima=values.copy(),
@@ -182,8 +180,7 @@ def test_rounding_tie_above_the_bound_is_not_a_model_failure(gap, status):
                           argmax_state=np.zeros(3), counterexample=None, n_steps_run=1,
                           n_evaluations=512, diagnostics={"q_scale": 1.0})
     common = dict(rho=1.0, confidence=0.99, region="sublevel", seed=0, stage="single")
-    res = ROACertifier()._decide(sample, region, BlockMaxima(), GEVTailEstimator(), 0, 0.99,
-                                 common)
+    res = decide(sample, region, BlockMaxima(), GEVTailEstimator(), 0, 0.99, common)
     assert res.status == status, res.reason
     if status == "certified":
         assert res.upper_bound == sample.max_observed > -1.92

@@ -110,17 +110,17 @@ def test_certifier_takes_eigenvalues_only_when_V_does_not_prove_stability(
         monkeypatch, shear, proved):
     # V = |x|^2 proves M Hurwitz iff M + M^T < 0: true for a small shear, false for a
     # large one (M stays Hurwitz); the eigenvalue check runs exactly in the second case
-    import roacert._certifier as certifier_module
+    import roacert._problem as problem_module
     from roacert import BisectionSearch, LangevinSampler, ROACertifier
 
     calls = []
-    real = certifier_module.check_hurwitz
+    real = problem_module.check_hurwitz
 
     def counting(A):
         calls.append(A.shape)
         return real(A)
 
-    monkeypatch.setattr(certifier_module, "check_hurwitz", counting)
+    monkeypatch.setattr(problem_module, "check_hurwitz", counting)
     system = LinearSystem(np.array([[-1.0, shear], [0.0, -1.0]]))
     cert = ROACertifier(sampler=LangevinSampler(n_chains=80, n_steps=20, n_polish_steps=20),
                         search=BisectionSearch(rho_low=0.5, rho_high=1.0, max_iter=1),

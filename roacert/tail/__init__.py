@@ -1,5 +1,6 @@
 """Extreme value statistics of block maxima: GEV fit, endpoint bounds, goodness of fit."""
 
+from roacert.tail._base import BaseTailEstimator, TailReport
 from roacert.tail._block_maxima import BlockMaxima
 from roacert.tail._bounds import (
     EndpointBound,
@@ -14,6 +15,8 @@ from roacert.tail._pot import GPDFit, gpd_endpoint_bound, gpd_fit
 
 __all__ = [
     "BlockMaxima",
+    "BaseTailEstimator",
+    "TailReport",
     "GEVTailEstimator",
     "EndpointBound",
     "profile_endpoint_bound",

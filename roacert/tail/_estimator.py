@@ -9,6 +9,7 @@ from sklearn.utils import check_random_state
 from sklearn.utils._param_validation import Interval, StrOptions
 from sklearn.utils.validation import check_array, check_is_fitted, validate_data
 
+from roacert.tail._base import BaseTailEstimator
 from roacert.tail._bounds import (
     _degenerate_reason,
     _hard_degenerate_reason,
@@ -24,7 +25,7 @@ from roacert.tail._pot import gpd_endpoint_bound, gpd_fit
 __all__ = ["GEVTailEstimator"]
 
 
-class GEVTailEstimator(DensityMixin, BaseEstimator):
+class GEVTailEstimator(BaseTailEstimator, DensityMixin, BaseEstimator):
     """Restricted GEV fit of block maxima and an upper confidence bound on the endpoint.
 
     Fits a generalised extreme value law with shape ``xi`` in ``[-1, 0]`` (Coles sign
