@@ -7,6 +7,7 @@ import torch
 from roacert import LangevinSampler, ROACertifier
 from roacert._region import Region, preconditioner
 from roacert.ground_truth import linear_quadratic_case, separable_cubic_case
+from roacert.sampling._starts import uniform_starts
 
 pytestmark = [pytest.mark.cuda,
               pytest.mark.skipif(not torch.cuda.is_available(), reason="CUDA not available")]
@@ -18,7 +19,7 @@ def test_evaluation_agrees_on_cpu_and_gpu(structure):
     T = preconditioner(case.V, 16)
     cpu = Region(case.system, case.V, 1.2, transform=T, structure=structure)
     gpu = Region(case.system, case.V, 1.2, transform=T, structure=structure, device="cuda")
-    y = cpu.starts(64, torch.Generator().manual_seed(0)) * 1.1
+    y = uniform_starts(cpu, 64, torch.Generator().manual_seed(0)) * 1.1
     for a, b in zip(cpu.retract_evaluate(y), gpu.retract_evaluate(y.cuda()), strict=True):
         assert b.device.type == "cuda"
         np.testing.assert_allclose(a.numpy(), b.cpu().numpy(), rtol=1e-10, atol=1e-12)

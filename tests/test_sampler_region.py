@@ -12,6 +12,7 @@ from roacert.ground_truth import linear_quadratic_case, separable_cubic_case
 from roacert.lyapunov import QuadraticLyapunov
 from roacert.sampling import SampleResult
 from roacert.sampling._langevin import merge_samples
+from roacert.sampling._starts import uniform_starts
 from roacert.systems import LinearSystem, ODESystem
 
 
@@ -99,7 +100,7 @@ def test_retract_and_project():
     case = linear_quadratic_case(4, random_state=5)
     reg = _region(case, "boundary", rho=1.5)
     g = torch.Generator().manual_seed(0)
-    y = reg.starts(16, g) * 1.3
+    y = uniform_starts(reg, 16, g) * 1.3
     yr = reg.retract(y)
     np.testing.assert_allclose(case.V(reg.to_x(yr)).numpy(), 1.5, rtol=1e-10)
     q, grad, v, nrm = reg.evaluate(yr)
@@ -117,7 +118,7 @@ def test_region_at_level_equals_a_fresh_region_and_shares_its_forms(structure, c
     fresh = Region(case.system, case.V, rho, transform=T, structure=structure)
     level = base.at_level(rho)
     assert level.rho == rho and base.rho == 1.0 and level.path == fresh.path
-    y = fresh.starts(32, torch.Generator().manual_seed(0)) * 1.3
+    y = uniform_starts(fresh, 32, torch.Generator().manual_seed(0)) * 1.3
     for a, b in zip(level.retract_evaluate(y), fresh.retract_evaluate(y), strict=True):
         torch.testing.assert_close(a, b, rtol=0, atol=0)
     # the level's own state is its own: the seed values at its level, its reference
@@ -126,11 +127,9 @@ def test_region_at_level_equals_a_fresh_region_and_shares_its_forms(structure, c
     if cubic:  # the cubic's decay ratio at the crossing depends on the level
         assert not torch.equal(level.seed_values()[1], q_base)
     assert level.reference().rho == rho and base.reference().rho == 1.0
-    # the level-independent forms are shared, not recomputed
-    shared = [name for name in ("T", "_PW", "_Py", "_TP") if hasattr(base, name)]
-    assert len(shared) >= (1 if structure == "none" else 2)
-    for name in shared:
-        assert getattr(level, name) is getattr(base, name)
+    # the level-independent forms are shared, not recomputed: the whitening and the
+    # evaluation path with its precomputed forms
+    assert level.T is base.T and level._evaluation is base._evaluation
 
 
 @pytest.mark.parametrize("rho", [0.0, -1.0, float("nan"), float("inf")])
@@ -291,13 +290,12 @@ def test_dither_displacement_is_dither_times_the_radius():
 
 
 def test_sublevel_starts_are_uniform_in_the_ball():
-    """R12 (_region.py:787, the w ** (1 / dim) of the start radius dropped).
+    """The start radius is ``max(w, 1e-3) ** (1 / d)`` with ``w`` uniform.
 
-    The suite kills that mutant only by chance (one chain of 64 off by 2e-9 in
-    test_fused_linear_quadratic_langevin_follows_the_general_loop). Directly: on a
-    sphere (V = |y|^2, rho = 1) the crossing is 1 along every ray, so the start
-    radius is max(w, 1e-3) ** (1 / d) with w uniform, and |y|^d is uniform on
-    [1e-3, 1]: a KS test of 4000 starts (p = 0.9 here) rejects w itself (p ~ 0).
+    On a sphere (V = |y|^2, rho = 1) the crossing is 1 along every ray, so |y|^d
+    is uniform on [1e-3, 1]: a KS test of 4000 starts (p = 0.9 here) rejects a
+    radius of ``w`` itself (p ~ 0). Elsewhere a wrong exponent moves only one chain
+    of 64 by 2e-9 (test_fused_linear_quadratic_langevin_follows_the_general_loop).
     """
     from scipy import stats
 
@@ -305,7 +303,7 @@ def test_sublevel_starts_are_uniform_in_the_ball():
     V = QuadraticLyapunov(np.eye(d))
     region = Region(LinearSystem(-np.eye(d)), V, 1.0, transform=preconditioner(V, d))
     assert region.sphere
-    y = region.starts(4000, torch.Generator().manual_seed(0))
+    y = uniform_starts(region, 4000, torch.Generator().manual_seed(0))
     r = torch.linalg.vector_norm(y, dim=1).numpy()
     assert r.max() <= 1.0 + 1e-12
     assert stats.kstest(r ** d, "uniform").pvalue > 1e-3

@@ -9,6 +9,7 @@ from sklearn.base import clone
 from roacert import BlockMaxima, LangevinSampler, ROACertifier
 from roacert._region import Region, linearization_directions, preconditioner
 from roacert.ground_truth import linear_quadratic_case, separable_cubic_case
+from roacert.sampling._starts import warm_points
 
 
 def _region(case, rho=1.0, kind="sublevel"):
@@ -51,7 +52,7 @@ def test_seeded_share_is_the_parameter():
     rays = sampler.seed_rays(region)
     gen = torch.Generator().manual_seed(0)
     n = 4000
-    y = sampler._starts(region, n, gen, rays)
+    y = sampler._start_law(region, rays).draw(region, n, gen)
     u = y / torch.linalg.vector_norm(y, dim=1, keepdim=True)
     cos = (u @ rays.T).max(dim=1).values
     # seeded starts lie within 0.1 rad of a ray (cos >= 0.995); a uniform direction
@@ -135,20 +136,20 @@ def test_warm_starts_come_from_the_previous_states():
     region = _region(case, rho=0.5)
     states = np.random.RandomState(0).standard_normal((7, 8)) * 0.1
     sampler = LangevinSampler(warm_share=1.0, linearization_starts=0.0)
-    warm = sampler._warm_points(region, (states, 0.5))
-    y = sampler._starts(region, 200, torch.Generator().manual_seed(1), None, warm)
+    law = sampler._start_law(region, warm_start=(states, 0.5))
+    y = law.draw(region, 200, torch.Generator().manual_seed(1))
     x = region.to_x(y).numpy()
     # every start is one of the 7 states (inside the region, so not moved)
     d = np.abs(x[:, None, :] - states[None]).max(axis=2).min(axis=1)
     assert d.max() < 1e-12
     assert len({int(np.argmin(np.abs(xi - states).max(axis=1))) for xi in x}) == 7
     # a higher level scales the states radially by sqrt(rho / rho_previous)
-    warm2 = sampler._warm_points(_region(case, rho=2.0), (states, 0.5))
+    warm2 = warm_points(_region(case, rho=2.0), (states, 0.5))
     np.testing.assert_allclose(region.to_x(warm2).numpy(), 2.0 * states, rtol=1e-12)
     with pytest.raises(ValueError, match="shape"):
-        sampler._warm_points(region, (states[:, :3], 0.5))
+        warm_points(region, (states[:, :3], 0.5))
     with pytest.raises(ValueError, match="positive"):
-        sampler._warm_points(region, (states, 0.0))
+        warm_points(region, (states, 0.0))
 
 
 def test_fit_with_warm_start(vdp):

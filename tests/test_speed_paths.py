@@ -9,6 +9,7 @@ from roacert._region import Region, preconditioner
 from roacert.exceptions import NonFiniteValueError, UnboundedLevelSetError
 from roacert.ground_truth import linear_quadratic_case, separable_cubic_case
 from roacert.lyapunov import QuadraticLyapunov
+from roacert.sampling._starts import uniform_starts
 from roacert.systems import LinearSystem, ODESystem
 
 FAST = dict(n_steps=60, n_polish_steps=200)
@@ -42,7 +43,7 @@ def test_closed_form_matches_autograd(kind, linear, whiten):
     assert fast.sphere == (linear and whiten)
     assert ref.path == "autograd"
     g = torch.Generator().manual_seed(1)
-    y = ref.starts(40, g)
+    y = uniform_starts(ref, 40, g)
     for a, b in zip(fast.evaluate(y), ref.evaluate(y), strict=True):
         np.testing.assert_allclose(a.numpy(), b.numpy(), rtol=1e-11, atol=1e-13)
     # retraction (exact radial scaling for quadratic V) and the fused step
@@ -97,9 +98,9 @@ def test_quadratic_path_without_whitening_skips_identity_products(kind):
     # the values, gradients and normals still equal the autograd path's
     case = separable_cubic_case(8, random_state=1)
     fast, ref = _pair(case.system, case.V, kind, rho=0.8 * case.rho_star)
-    assert fast.path == "quadratic" and fast._TP is None and fast._P is None
+    assert fast.path == "quadratic" and fast._evaluation.TP is None and fast._evaluation.P is None
     g = torch.Generator().manual_seed(2)
-    y = ref.starts(30, g)
+    y = uniform_starts(ref, 30, g)
     for a, b in zip(fast.evaluate(y), ref.evaluate(y), strict=True):
         np.testing.assert_allclose(a.numpy(), b.numpy(), rtol=1e-11, atol=1e-13)
     y_out = y * torch.linspace(0.01, 2.5, 30, dtype=torch.float64)[:, None]
@@ -109,7 +110,7 @@ def test_quadratic_path_without_whitening_skips_identity_products(kind):
     for a, b in zip(fused[1:], ref.evaluate(yr), strict=True):
         np.testing.assert_allclose(a.numpy(), b.numpy(), rtol=1e-10, atol=1e-12)
     # with an identity P the points are their own x P (one tensor, scaled once)
-    x, xP = fast._quadratic_products(y)
+    x, xP = fast._evaluation.products(fast, y)
     assert x is y and xP is y
 
 
@@ -296,7 +297,7 @@ def test_fused_autograd_retract_evaluate_equals_retract_then_evaluate(kind, quar
                  transform=None if quartic else preconditioner(case.V, 6))
     assert reg.path == "autograd"
     g = torch.Generator().manual_seed(2)
-    y = reg.starts(200, g)
+    y = uniform_starts(reg, 200, g)
     # a mix of points outside, inside and inside the excluded core
     y = y * torch.cat([torch.full((80,), 1.2), torch.full((80,), 0.7),
                        torch.full((40,), 1e-5)]).to(torch.float64)[:, None]
@@ -405,7 +406,7 @@ def test_unwhitened_autograd_path_skips_the_maps_and_matches_the_closed_form(kin
                       transform=preconditioner(case.V, 7))
     assert not whitened._identity
     g = torch.Generator().manual_seed(4)
-    y = ref.starts(50, g) * torch.linspace(0.5, 1.5, 50, dtype=torch.float64)[:, None]
+    y = uniform_starts(ref, 50, g) * torch.linspace(0.5, 1.5, 50, dtype=torch.float64)[:, None]
     assert ref.to_x(y) is y and ref.to_y(y) is y
     for a, b in zip(fast.retract_evaluate(y), ref.retract_evaluate(y), strict=True):
         torch.testing.assert_close(a, b, rtol=1e-10, atol=1e-12)
@@ -423,7 +424,7 @@ def test_sphere_needs_the_whitening_to_make_V_the_squared_norm():
     fast = Region(case.system, case.V, 1.3, transform=T_off)
     ref = Region(case.system, case.V, 1.3, transform=T_off, structure="none")
     assert fast.path == "linear-quadratic" and not fast.sphere
-    y = ref.starts(30, torch.Generator().manual_seed(0))
+    y = uniform_starts(ref, 30, torch.Generator().manual_seed(0))
     for a, b in zip(fast.evaluate(y), ref.evaluate(y), strict=True):
         np.testing.assert_allclose(a.numpy(), b.numpy(), rtol=1e-11, atol=1e-13)
     # an identity candidate without whitening is a sphere too (T = I, P = I)

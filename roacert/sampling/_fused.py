@@ -34,6 +34,7 @@ import math
 import torch
 
 from roacert._region import ON_BOUNDARY
+from roacert._region._evaluation import check_finite
 
 __all__ = ["linear_quadratic_langevin"]
 
@@ -61,7 +62,7 @@ def _scalars(region, S, slots, with_noise):
     vdot = w_u * s2
     q = vdot / v if region.kind == "sublevel" else vdot
     if not bool(torch.isfinite(q).all() & torch.isfinite(v).all()):
-        region._check_finite(S[0] if s is None else S[0] * s[:, None], q, v, vdot)
+        check_finite(region, S[0] if s is None else S[0] * s[:, None], q, v, vdot)
     if s is None:
         s = torch.ones_like(v_u)
     return s, q, v, a11, a12, a22, (G[:, 0, xi] if with_noise else None)
@@ -98,10 +99,11 @@ def linear_quadratic_langevin(region, y, n_steps, *, radius, step_size, temperat
     dtype, device = y.dtype, y.device
     sphere = region.sphere
     if sphere:
-        mats = (region._PW,)
+        mats = (region._evaluation.PW,)
         slots = (0, 1, 2)
     else:
-        mats = (region._PW[:, :dim].contiguous(), region._PW[:, dim:].contiguous())
+        PW = region._evaluation.PW
+        mats = (PW[:, :dim].contiguous(), PW[:, dim:].contiguous())
         slots = (1, 2, 3)
     z1, z2, ixi = slots
     tiny = torch.finfo(dtype).tiny

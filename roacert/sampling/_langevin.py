@@ -16,13 +16,15 @@ from sklearn.utils import check_random_state
 from sklearn.utils._param_validation import Interval, StrOptions
 
 from roacert._region import resolve_dtype
+from roacert.sampling._chunk import Chunk
 from roacert.sampling._fused import linear_quadratic_langevin
 from roacert.sampling._noise import GaussianNoise
-
-#: Fresh starts of the pilot draw that sets a region's scales (:meth:`LangevinSampler.scales`)
-PILOT_CHAINS = 256
-#: Its fixed seed: the scales are a function of the region only
-PILOT_SEED = 20260512
+from roacert.sampling._starts import (
+    StartLaw,
+    pilot_scales,
+    ranked_seed_rays,
+    warm_points,
+)
 
 __all__ = ["LangevinSampler", "SampleResult"]
 
@@ -344,7 +346,8 @@ class LangevinSampler(BaseEstimator):
         tags.requires_fit = False  # a parameter container: sample() does the work
         return tags
 
-    def _dither(self):
+    def _dither_size(self):
+        """``dither`` as a number (``"auto"`` resolved for the dtype)."""
         if self.dither == "auto":
             return 3e-3 if self.dtype == "float32" else 1e-3
         return float(self.dither)
@@ -423,19 +426,18 @@ class LangevinSampler(BaseEstimator):
         rng = check_random_state(self.random_state)
         seeds = rng.randint(np.iinfo(np.int32).max, size=len(sizes))
         stop = bool(stop_on_counterexample)
-        rays = self.seed_rays(region)
-        warm = self._warm_points(region, warm_start)
-        scales = self.scales(region, rays)
+        law = self._start_law(region, self.seed_rays(region), warm_start)
+        scales = pilot_scales(region, law, self.device)
         if len(sizes) == 1:
             chunks = [self._sample_chunk(copy.copy(region), sizes[0], int(seeds[0]), stop,
-                                         rays, warm, scales)]
+                                         law, scales)]
         else:
             # chunks on a GPU share its one context: threads, unless the user's
             # parallel_config names a backend (a process would start its own)
             prefer = "threads" if region.T.device.type == "cuda" else None
             parallel = Parallel(n_jobs=self.n_jobs, return_as="generator", prefer=prefer)
-            jobs = (delayed(self._sample_chunk)(copy.copy(region), size, int(seed), stop, rays,
-                                                warm, scales)
+            jobs = (delayed(self._sample_chunk)(copy.copy(region), size, int(seed), stop, law,
+                                                scales)
                     for size, seed in zip(sizes, seeds, strict=True))
             chunks = []
             with warnings.catch_warnings():
@@ -466,59 +468,26 @@ class LangevinSampler(BaseEstimator):
         """
         if not self.linearization_starts:
             return None
-        D, q = region.seed_values()
-        top = torch.topk(q, min(int(self.n_seed_directions), q.shape[0])).indices
-        return D[top]
+        return ranked_seed_rays(region, self.n_seed_directions)
 
-    def _warm_points(self, region, warm_start):
-        """Whitened warm-start points scaled to the level, or None."""
-        if warm_start is None or not self.warm_share:
-            return None
-        states, rho_prev = warm_start
-        states = np.asarray(states, dtype=float)
-        if states.ndim != 2 or states.shape[1] != region.dim or states.shape[0] == 0:
-            raise ValueError(f"warm_start states must have shape (m, {region.dim}), got "
-                             f"{states.shape}")
-        if not np.isfinite(rho_prev) or rho_prev <= 0:
-            raise ValueError(f"warm_start level must be positive, got {rho_prev!r}")
-        y = region.to_y(torch.as_tensor(states, dtype=region.dtype, device=region.device))
-        return y * math.sqrt(region.rho / float(rho_prev))
+    def _start_law(self, region, rays=None, warm_start=None):
+        """The mixture the chains' starts are drawn from on ``region``.
 
-    def _starts(self, region, n, gen, rays, warm=None):
-        """``n`` independent starts from the mixture of uniform, seeded and warm starts."""
-        y = self._fresh_starts(region, n, gen, rays)
-        if warm is not None:
-            pick = torch.rand(n, generator=gen, dtype=y.dtype, device=y.device)
-            pick = pick < float(self.warm_share)
-            k = int(pick.sum())
-            if k:
-                idx = torch.randint(warm.shape[0], (k,), generator=gen, device=y.device)
-                y[pick] = region.retract(warm[idx])
-        return y
+        Parameters
+        ----------
+        region : Region
+        rays : tensor of shape (k, dim) or None, default=None
+            The seeded start rays (:meth:`seed_rays`).
+        warm_start : tuple (states, rho_previous) or None, default=None
+            As in :meth:`sample`; ignored when ``warm_share`` is 0.
 
-    def _fresh_starts(self, region, n, gen, rays):
-        y = region.starts(n, gen)
-        share = float(self.linearization_starts)
-        if rays is None or share <= 0:
-            return y
-        seeded = torch.rand(n, generator=gen, dtype=y.dtype, device=y.device) < share
-        k = int(seeded.sum())
-        if k:
-            # the r-th ranked ray has weight 1 / r: most seeded chains go where the
-            # linearisation is most dangerous, and the top few block maxima of a
-            # level then come from the same maximum (the order-statistic bound reads
-            # their spacing)
-            weights = 1.0 / torch.arange(1, rays.shape[0] + 1, dtype=torch.float64,
-                                         device=y.device)
-            idx = torch.multinomial(weights, k, replacement=True, generator=gen)
-            z = torch.randn(k, region.dim, generator=gen, dtype=y.dtype, device=y.device)
-            z = z - (z * rays[idx]).sum(dim=1, keepdim=True) * rays[idx]
-            z = z / torch.linalg.vector_norm(z, dim=1, keepdim=True).clamp(min=1e-300)
-            angle = float(self.seed_spread) * torch.rand(k, 1, generator=gen, dtype=y.dtype,
-                                                         device=y.device)
-            u = rays[idx] * torch.cos(angle) + z * torch.sin(angle)
-            y[seeded] = region.starts_along(u, gen)
-        return y
+        Returns
+        -------
+        StartLaw
+        """
+        warm = warm_points(region, warm_start) if self.warm_share else None
+        return StartLaw(rays, linearization_share=self.linearization_starts,
+                        spread=self.seed_spread, warm=warm, warm_share=self.warm_share)
 
     def scales(self, region, rays=None):
         """The region's radius and the spread of the monitored value at its starts.
@@ -527,7 +496,8 @@ class LangevinSampler(BaseEstimator):
         tolerance and the dither. They are computed from a pilot of
         ``PILOT_CHAINS`` fresh starts drawn with a fixed seed, not from the chains:
         they are then functions of the region only, the same for every chunk and
-        every call, so that no chain's result depends on another chain's.
+        every call, so that no chain's result depends on another chain's
+        (:func:`~roacert.sampling._starts.pilot_scales`).
 
         Parameters
         ----------
@@ -543,124 +513,89 @@ class LangevinSampler(BaseEstimator):
             Spread (10% to 90% quantiles) of the monitored value at them, or its
             median magnitude when the spread is zero.
         """
-        counted = region.n_non_star_rays
-        gen = torch.Generator(device=torch.device(self.device))
-        gen.manual_seed(PILOT_SEED)
-        y = self._fresh_starts(region, PILOT_CHAINS, gen, rays)
-        q = region.evaluate(y, need_grad=False)[0]
-        region.n_non_star_rays = counted  # the pilot is not part of the run's geometry
-        radius = float(torch.median(torch.linalg.vector_norm(y, dim=1)))
-        lo, hi = torch.quantile(q, torch.tensor([0.1, 0.9], dtype=q.dtype, device=q.device))
-        q_scale = float(hi - lo)
-        if not np.isfinite(q_scale) or q_scale <= 0:
-            q_scale = max(float(torch.abs(q).median()), 1e-300)
-        return radius, q_scale
+        return pilot_scales(region, self._start_law(region, rays), self.device)
 
-    def _sample_chunk(self, region, n, seed, stop_on_counterexample, rays, warm, scales):
+    def _sample_chunk(self, region, n, seed, stop_on_counterexample, law, scales):
         """One independent batched run of ``n`` chains (the unit of parallelism).
 
-        ``scales`` is :meth:`scales` of the region, computed once per :meth:`sample`.
+        ``law`` and ``scales`` are :meth:`_start_law` and :meth:`scales` of the
+        region, computed once per :meth:`sample`.
+        """
+        chunk, start = self._start(region, n, seed, law, scales, stop_on_counterexample)
+        self._langevin_phase(chunk, law, *start)
+        self._polish(chunk)
+        y_res = self._dither(chunk)
+        if not chunk.stopped:
+            region.check_bounded(chunk.best_y, chunk.radius)
+        return self._collect(chunk, y_res, warm_started=law.warm is not None)
+
+    def _start(self, region, n, seed, law, scales, stop_on_counterexample):
+        """Draw the chunk's starts and evaluate them.
+
+        Returns
+        -------
+        chunk : Chunk
+        start : tuple (y, grad, v, normal)
+            The start points and the evaluation the first step reads.
         """
         region.n_non_star_rays = 0
-        radius, q_scale = scales
         gen = torch.Generator(device=torch.device(self.device))
         gen.manual_seed(int(seed))
-        dim = region.dim
-        y = self._starts(region, n, gen, rays, warm)
-        n_steps = int(self.n_steps if warm is None else self.n_warm_steps)
+        y = law.draw(region, n, gen)
         q, g, v, nrm = region.evaluate(y)
-        gscale = radius / q_scale
-        dof = max(region.manifold_dim, 1)
-
-        best_q = q.clone()
-        best_y = y.clone()
-        state = {"max": float(q.max()), "arg": y[int(torch.argmax(q))].clone(),
-                 "evals": n, "cex": None}
-
-        best_s = None
-
-        def record(q_new, y_new, scale=None, index=None, active=None):
-            # with ``scale`` (the fused phase), the states are ``scale * y_new``: the
-            # best raw points and their scales are kept, and multiplied once after it;
-            # with ``index``, the values are those of the chains ``index`` only; with
-            # ``active``, only those chains' best states may change
-            nonlocal best_s
-            if index is None:
-                improved = q_new > best_q
-                if active is not None:
-                    improved &= active
-                torch.where(improved, q_new, best_q, out=best_q)
-                torch.where(improved[:, None], y_new, best_y, out=best_y)
-            else:
-                improved = q_new > best_q[index]
-                best_q[index] = torch.where(improved, q_new, best_q[index])
-                best_y[index] = torch.where(improved[:, None], y_new, best_y[index])
-            if scale is not None:
-                if best_s is None:
-                    best_s = torch.ones_like(best_q)
-                torch.where(improved, scale, best_s, out=best_s)
-
-            def state_of(i):
-                return y_new[i] if scale is None else y_new[i] * scale[i]
-
-            m = int(torch.argmax(q_new))
-            qm = float(q_new[m])
-            if qm > state["max"]:
-                state["max"] = qm
-                state["arg"] = state_of(m).clone()
-            state["evals"] += q_new.shape[0]
-            if qm >= 0 and state["cex"] is None:
-                for idx in torch.nonzero(q_new >= 0)[:8, 0]:
-                    x_cex = region.verify_counterexample(state_of(idx))
-                    if x_cex is not None:
-                        state["cex"] = x_cex
-                        break
-            return state["cex"] is not None and stop_on_counterexample
-
-        def clipped_direction(grad):
-            norm = torch.linalg.vector_norm(grad, dim=1, keepdim=True) * gscale
-            return grad * (gscale * torch.clamp(self.grad_clip / norm.clamp(min=1e-300), max=1.0))
-
+        chunk = Chunk(region, gen, scales, y, q, stop_on_counterexample)
         # the noise is drawn in float32 (a sixth of the cost of float64 draws on CPU;
         # its precision is irrelevant to the chain) and cast to the chains' dtype
-        noise = GaussianNoise(gen, n, dim, dtype=torch.float32, device=y.device)
+        chunk.noise = GaussianNoise(gen, n, region.dim, dtype=torch.float32, device=y.device)
+        chunk.record(q, y)
+        return chunk, (y, g, v, nrm)
 
-        stopped = record(q, y)
-        steps_run = 0
-        eta = self.step_size
-        # ---- Langevin phase with linear annealing to zero temperature
+    def _clipped_direction(self, chunk, grad):
+        """The gradient in normalised units, its norm clipped to ``grad_clip``."""
+        gscale = chunk.gscale
+        norm = torch.linalg.vector_norm(grad, dim=1, keepdim=True) * gscale
+        return grad * (gscale * torch.clamp(self.grad_clip / norm.clamp(min=1e-300), max=1.0))
+
+    def _langevin_phase(self, chunk, law, y, g, v, nrm):
+        """Langevin steps with the temperature annealed linearly to zero."""
+        region, radius, eta = chunk.region, chunk.radius, self.step_size
+        n_steps = int(self.n_steps if law.warm is None else self.n_warm_steps)
         if self._fused and region.path == "linear-quadratic" and not self.reseed_every:
             # the same update in the span of each chain's products (see _fused)
-            if not stopped:
-                steps_run, stopped = linear_quadratic_langevin(
+            if not chunk.stopped:
+                chunk.steps_run, _ = linear_quadratic_langevin(
                     region, y, n_steps, radius=radius, step_size=eta,
-                    temperature=self.temperature, dof=dof, gscale=gscale,
-                    grad_clip=self.grad_clip, record=record, noise=noise)
-                if best_s is not None:
-                    best_y.mul_(best_s[:, None])
-        else:
-            for k in range(n_steps):
-                if stopped:
-                    break
-                temp = self.temperature * (1.0 - k / max(n_steps, 1)) / dof
-                drift = region.project(clipped_direction(g), v, nrm) * (radius * eta)
-                xi = region.project(noise.draw().to(y.dtype), v, nrm)
-                y = y + drift + xi * (radius * np.sqrt(2.0 * temp * eta))
-                if self.reseed_every and (k + 1) % self.reseed_every == 0 and k + 1 < n_steps:
-                    y = region.retract(y)
-                    flip = torch.rand(n, generator=gen, dtype=y.dtype, device=y.device)
-                    flip = flip < self.reseed_prob
-                    if torch.any(flip):
-                        y[flip] = self._starts(region, int(flip.sum()), gen, rays, warm)
-                y, q, g, v, nrm = region.retract_evaluate(y)
-                stopped = record(q, y)
-                steps_run += 1
+                    temperature=self.temperature, dof=chunk.dof, gscale=chunk.gscale,
+                    grad_clip=self.grad_clip, record=chunk.record, noise=chunk.noise)
+                if chunk.best_s is not None:
+                    chunk.best_y.mul_(chunk.best_s[:, None])
+            return
+        for k in range(n_steps):
+            if chunk.stopped:
+                break
+            temp = self.temperature * (1.0 - k / max(n_steps, 1)) / chunk.dof
+            drift = region.project(self._clipped_direction(chunk, g), v, nrm) * (radius * eta)
+            xi = region.project(chunk.noise.draw().to(y.dtype), v, nrm)
+            y = y + drift + xi * (radius * np.sqrt(2.0 * temp * eta))
+            if self.reseed_every and (k + 1) % self.reseed_every == 0 and k + 1 < n_steps:
+                y = region.retract(y)
+                flip = torch.rand(chunk.n, generator=chunk.generator, dtype=y.dtype,
+                                  device=y.device)
+                flip = flip < self.reseed_prob
+                if torch.any(flip):
+                    y[flip] = law.draw(region, int(flip.sum()), chunk.generator)
+            y, q, g, v, nrm = region.retract_evaluate(y)
+            chunk.record(q, y)
+            chunk.steps_run += 1
 
-        # ---- greedy polishing from each chain's best state, per-chain step size
-        y, q = best_y.clone(), best_q.clone()
-        if self.n_polish_steps and not stopped:
-            q, g, v, nrm = region.evaluate(y)
-        h = torch.full((n,), eta, dtype=y.dtype, device=y.device)
+    def _polish(self, chunk):
+        """Greedy ascent from each chain's best state, per-chain step size and stop."""
+        if not self.n_polish_steps or chunk.stopped:
+            return
+        region, radius, n = chunk.region, chunk.radius, chunk.n
+        y = chunk.best_y.clone()
+        q, g, v, nrm = region.evaluate(y)
+        h = torch.full((n,), self.step_size, dtype=y.dtype, device=y.device)
         q_check = q.clone()
         beta = float(self.polish_momentum)
         mom = torch.zeros_like(y)
@@ -670,7 +605,7 @@ class LangevinSampler(BaseEstimator):
         active = torch.ones(n, dtype=torch.bool, device=y.device)
         tiny = 4.0 * torch.finfo(q.dtype).eps
         for i in range(self.n_polish_steps):
-            if stopped:
+            if chunk.stopped:
                 break
             # once fewer than three quarters of the chains are still polishing, only
             # those are evaluated; above that, gathering them would cost more than
@@ -682,14 +617,14 @@ class LangevinSampler(BaseEstimator):
                 return t if ia is None else t[ia]
 
             ya, qa, ga, va, na, ha = rows(y), rows(q), rows(g), rows(v), rows(nrm), rows(h)
-            d = region.project(clipped_direction(ga), va, na)
+            d = region.project(self._clipped_direction(chunk, ga), va, na)
             if beta > 0:
                 # heavy ball with restart: a rejected step forgets the momentum
                 d = d + region.project(rows(mom) * beta, va, na)
             y_try, q_try, g_try, v_try, n_try = region.retract_evaluate(
                 ya + d * (radius * ha)[:, None])
-            stopped = record(q_try, y_try, index=ia,
-                             active=active if ia is None and n_active < n else None)
+            chunk.record(q_try, y_try, index=ia,
+                         active=active if ia is None and n_active < n else None)
             ok = q_try > qa
             if ia is None and n_active < n:
                 ok &= active
@@ -708,31 +643,42 @@ class LangevinSampler(BaseEstimator):
                     mom = m_new
                 else:
                     mom[ia] = m_new
-            steps_run += 1
+            chunk.steps_run += 1
             active &= h >= 1e-12
             if (i + 1) % 25 == 0:
                 # converged: this chain gained no more than the tolerance in 25 steps
-                tol = torch.clamp(tiny * q.abs(), min=self.polish_tol * q_scale)
+                tol = torch.clamp(tiny * q.abs(), min=self.polish_tol * chunk.q_scale)
                 active &= (q - q_check) > tol
                 q_check = q.clone()
             if not bool(active.any()):
                 break
 
-        # ---- dither: one perturbation of each chain's best state (see `dither`)
-        dither = self._dither()
-        y_res = best_y
-        if dither > 0 and not stopped:
-            _, _, v_b, n_b = region.evaluate(best_y)
-            z = torch.randn(n, dim, generator=gen, dtype=y.dtype, device=y.device)
-            z = region.project(z, v_b, n_b)
-            z = z * (dither * radius / np.sqrt(dof))
-            y_res = region.retract(best_y + z)
-            q_d, _, _, _ = region.evaluate(y_res, need_grad=False)
-            stopped = record(q_d, y_res)
-        if not stopped:
-            region.check_bounded(best_y, radius)
+    def _dither(self, chunk):
+        """One perturbation of each chain's best state (see ``dither``).
 
-        # ---- float64 reference re-evaluation of everything that is reported
+        Returns
+        -------
+        y_res : torch.Tensor of shape (n, dim)
+            The perturbed best states, or the best states themselves (the same
+            tensor) when there is no dither.
+        """
+        dither = self._dither_size()
+        best_y, region = chunk.best_y, chunk.region
+        if not dither > 0 or chunk.stopped:
+            return best_y
+        _, _, v_b, n_b = region.evaluate(best_y)
+        z = torch.randn(chunk.n, region.dim, generator=chunk.generator, dtype=best_y.dtype,
+                        device=best_y.device)
+        z = region.project(z, v_b, n_b)
+        z = z * (dither * chunk.radius / np.sqrt(chunk.dof))
+        y_res = region.retract(best_y + z)
+        q_d, _, _, _ = region.evaluate(y_res, need_grad=False)
+        chunk.record(q_d, y_res)
+        return y_res
+
+    def _collect(self, chunk, y_res, warm_started):
+        """The chunk's :class:`SampleResult`, re-evaluated by the float64 reference."""
+        region, best_y = chunk.region, chunk.best_y
         ref = region.reference()
         best64 = ref.retract(best_y.to(torch.float64))
         local_maxima = ref.evaluate(best64, need_grad=False)[0]
@@ -740,19 +686,19 @@ class LangevinSampler(BaseEstimator):
             values = local_maxima
         else:
             values = ref.evaluate(ref.retract(y_res.to(torch.float64)), need_grad=False)[0]
-        arg64 = ref.retract(state["arg"][None, :].to(torch.float64))
+        arg64 = ref.retract(chunk.argmax[None, :].to(torch.float64))
         q_arg = ref.evaluate(arg64, need_grad=False)[0]
         pool = torch.cat([values, local_maxima, q_arg])
         m = int(torch.argmax(pool))
         pool_y = torch.cat([ref.retract(y_res.to(torch.float64)) if y_res is not best_y
                             else best64, best64, arg64])
         arg_y = pool_y[m]
-        if state["cex"] is None and float(pool[m]) >= 0:
+        if chunk.counterexample is None and float(pool[m]) >= 0:
             # a reported state whose float64 value is not negative although the
             # working dtype's was: check it as a counterexample too (float32 runs)
             for idx in torch.nonzero(pool >= 0)[:8, 0]:
-                state["cex"] = region.verify_counterexample(pool_y[idx])
-                if state["cex"] is not None:
+                chunk.counterexample = region.verify_counterexample(pool_y[idx])
+                if chunk.counterexample is not None:
                     break
         return SampleResult(
             values=values.cpu().numpy().astype(float),
@@ -760,13 +706,13 @@ class LangevinSampler(BaseEstimator):
             states=ref.to_x(best64).cpu().numpy().astype(float),
             max_observed=float(pool[m]),
             argmax_state=ref.to_x(arg_y[None, :])[0].cpu().numpy(),
-            counterexample=state["cex"],
-            n_steps_run=steps_run,
-            n_evaluations=int(state["evals"]),
-            diagnostics={"radius": radius, "q_scale": q_scale,
+            counterexample=chunk.counterexample,
+            n_steps_run=chunk.steps_run,
+            n_evaluations=int(chunk.n_evaluations),
+            diagnostics={"radius": chunk.radius, "q_scale": chunk.q_scale,
                          "n_non_star_rays": region.n_non_star_rays, "path": region.path,
-                         "warm_started": warm is not None,
-                         "max_observed_working": float(state["max"])},
+                         "warm_started": warm_started,
+                         "max_observed_working": float(chunk.max_value)},
         )
 
 
