@@ -287,7 +287,7 @@ class ROACertifier(BaseEstimator):
         if not self._certifiable(problem):
             warnings.warn(
                 "V's Hessian at the origin is not positive definite (or not available: "
-                "dim > 256 without V.hessian_at_origin()), so no level can be certified: "
+                "V is not twice differentiable there), so no level can be certified: "
                 "the chains do not sample the core {V < 1e-6 rho}, and only the "
                 "linearization of a locally quadratic V covers it. fit returns 0 without "
                 "searching; certify_level can still reject a level by a counterexample.",

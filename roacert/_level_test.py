@@ -307,7 +307,7 @@ def _verdict(report, stats, bound, max_observed, region, confidence):
         # the level's radius, where a second equilibrium went unseen)
         return "inconclusive", (
             "V's Hessian at the origin is not positive definite (or not available: "
-            "dim > 256 without V.hessian_at_origin()), so nothing covers the core "
+            "V is not twice differentiable there), so nothing covers the core "
             "{V < 1e-6 rho} that the chains do not sample; the bound "
             f"{bound:.4g} < 0 holds only outside it")
     return "certified", (

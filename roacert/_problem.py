@@ -34,6 +34,7 @@ from roacert.systems._checks import (
     jacobian_at_origin,
     lyapunov_proves_hurwitz,
 )
+from roacert.systems._discrete import is_discrete
 from roacert.tail._bounds import MIN_BLOCK_MAXIMA
 
 __all__ = ["Linearization", "Problem", "prepare_problem", "check_problem",
@@ -99,6 +100,11 @@ def call_user(name, fn, x):
                     "and the counterexamples, and in the sampler's dtype: a "
                     "torch.nn.Module must accept both, e.g. module.double() and "
                     "x.to(weight.dtype))")
+        elif name == "V" and isinstance(x, torch.Tensor) and x.dim() == 2:
+            # the batch's width is the system's dim: a V of another dimension fails
+            # here although the mistake is usually the system's dim
+            hint = (f" (the batch's width is the system's dim = {x.shape[1]}: check "
+                    "that system.dim is the state dimension, the one V is defined on)")
         raise SystemShapeError(
             f"{name} failed on {what}: {type(exc).__name__}: {exc}{hint}") from exc
 
@@ -111,6 +117,13 @@ def check_problem(system, V, dtype, device):
             f"system must have a positive int attribute `dim`, got {dim!r}"
         )
     dim = int(dim)
+    if is_discrete(system):
+        raise SystemShapeError(
+            f"{type(system).__name__} is a discrete-time map x_(k+1) = F(x_k); "
+            "ROACertifier certifies continuous-time systems dx/dt = f(x), whose decrease "
+            "condition is Vdot < 0, and would read F as a vector field. Certify the "
+            "vector field itself (an ODESystem before discretize)."
+        )
     zero = torch.zeros(1, dim, dtype=dtype, device=device)
     probe = torch.full((3, dim), 0.1, dtype=dtype, device=device)
     probe[1] *= -1.0

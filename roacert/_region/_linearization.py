@@ -27,6 +27,11 @@ def is_sphere_form(B):
     return bool(np.max(np.abs(B - np.eye(B.shape[0]))) <= SPHERE_TOL)
 
 
+# up to this dimension the Hessian is taken by torch.autograd.functional.hessian;
+# above it by batched Hessian-vector products (roacert.lyapunov.hessian_at_origin)
+_DENSE_HESSIAN_MAX_DIM = 256
+
+
 def _hessian_at_origin(V, dim, device="cpu"):
     """Hessian of V at the origin (numpy, float64), or None if unavailable.
 
@@ -35,8 +40,14 @@ def _hessian_at_origin(V, dim, device="cpu"):
     method = getattr(V, "hessian_at_origin", None)
     if callable(method):
         return np.asarray(method(), dtype=float)
-    if dim > 256:
-        return None
+    if dim > _DENSE_HESSIAN_MAX_DIM:
+        # one chunked, batched Hessian-vector pass instead of dim backward passes
+        from roacert.lyapunov import hessian_at_origin
+
+        try:
+            return hessian_at_origin(V, dim, device=device)
+        except Exception:  # a candidate that is not twice differentiable at 0
+            return None
     zero = torch.zeros(dim, dtype=torch.float64, device=device)
 
     def scalar(x):
