@@ -1,12 +1,10 @@
 """SOS (cvxpy + Clarabel) and Drake baselines: polynomial forms, fixed-V levels, alternation."""
-
 import numpy as np
 import pytest
 import torch
 
 pytest.importorskip("cvxpy")
 pytest.importorskip("clarabel")
-
 from sklearn.utils._param_validation import InvalidParameterError  # noqa: E402
 
 from roacert.baselines.sos import (  # noqa: E402

@@ -1,5 +1,4 @@
 """Certificates as records: to_dict / to_json / load_certificate / from_record, fingerprints."""
-
 import json
 import os
 import subprocess
@@ -37,6 +36,74 @@ def _strip(history):
     # JSON text, so that NaN compares equal to NaN
     return json.dumps([{k: v for k, v in row.items() if k != "time_s"} for row in history],
                       sort_keys=True)
+
+
+def _module(source, ns=None):
+    """Run ``source`` as a module (as a CLI spec file is run); its namespace."""
+    ns = {"__name__": "__roacert_spec__"} if ns is None else ns
+    exec(textwrap.dedent(source), ns)
+    return ns
+
+
+_SPEC = """
+import numpy as np
+import torch
+from torch.nn.functional import silu
+
+from roacert.lyapunov import QuadraticLyapunov
+from roacert.systems import ODESystem
+
+MU = {mu}
+GAIN = np.array([1.0, 2.0])
+
+def power(x, n):
+    return x if n == 1 else x * power(x, n - 1)
+
+def f(x, mode="cubic"):
+    g = torch.as_tensor(GAIN, dtype=x.dtype)
+    linear = torch.stack([x[:, i] * g[i] for i in range(x.shape[1])], 1)
+    nonlinear = MU * power(x, 3) if mode in {{"cubic", "poly", "p3"}} else silu(x)
+    return -linear + nonlinear
+
+system = ODESystem(f, dim=2)
+V = QuadraticLyapunov.from_linearization(system)
+"""
+
+_PRINT_FINGERPRINTS = """
+import runpy, sys
+from roacert import fingerprint
+ns = runpy.run_path(sys.argv[1], run_name="__roacert_spec__")
+print(fingerprint(ns["system"]), fingerprint(ns["V"]))
+"""
+
+
+_USER_CODE = """
+import functools
+import torch
+
+@functools.lru_cache
+def gain():
+    return {g}
+
+def f(x):
+    return -gain() * x
+
+class System:
+    dim = 2
+
+    def __call__(self, x):
+        return -{g} * x
+
+class Net(torch.nn.Module):
+    def forward(self, x):
+        return {g} * x.pow(2).sum(1)
+"""
+
+
+def _user_namespace(g):
+    ns = {"__name__": "user_spec"}
+    exec(_USER_CODE.format(g=g), ns)
+    return ns
 
 
 def test_record_is_complete_json(fitted, tmp_path):
@@ -151,13 +218,6 @@ def test_fingerprint_tracks_parameters():
     assert len(fingerprint(net1)) == 64
 
 
-def _module(source, ns=None):
-    """Run ``source`` as a module (as a CLI spec file is run); its namespace."""
-    ns = {"__name__": "__roacert_spec__"} if ns is None else ns
-    exec(textwrap.dedent(source), ns)
-    return ns
-
-
 def test_fingerprint_tracks_global_numbers():
     ns = _module("""
         mu = 1.0
@@ -233,38 +293,6 @@ def test_fingerprint_terminates_on_recursive_globals():
     assert fingerprint(ns["is_even"]) != fingerprint(ns["is_odd"])
     ns["scale"] = 0.5  # read only by the recursive function
     assert fingerprint(ODESystem(ns["f"], dim=2)) != before
-
-
-_SPEC = """
-import numpy as np
-import torch
-from torch.nn.functional import silu
-
-from roacert.lyapunov import QuadraticLyapunov
-from roacert.systems import ODESystem
-
-MU = {mu}
-GAIN = np.array([1.0, 2.0])
-
-def power(x, n):
-    return x if n == 1 else x * power(x, n - 1)
-
-def f(x, mode="cubic"):
-    g = torch.as_tensor(GAIN, dtype=x.dtype)
-    linear = torch.stack([x[:, i] * g[i] for i in range(x.shape[1])], 1)
-    nonlinear = MU * power(x, 3) if mode in {{"cubic", "poly", "p3"}} else silu(x)
-    return -linear + nonlinear
-
-system = ODESystem(f, dim=2)
-V = QuadraticLyapunov.from_linearization(system)
-"""
-
-_PRINT_FINGERPRINTS = """
-import runpy, sys
-from roacert import fingerprint
-ns = runpy.run_path(sys.argv[1], run_name="__roacert_spec__")
-print(fingerprint(ns["system"]), fingerprint(ns["V"]))
-"""
 
 
 def test_fingerprint_same_in_separate_processes(tmp_path):
@@ -366,35 +394,6 @@ def test_fingerprint_sees_submodules_and_their_attributes():
     prints = {fingerprint(net) for net in nets}
     assert len(prints) == 3
     assert fingerprint(nets[0]) != fingerprint(nets[0].double())  # dtype of the weights
-
-
-_USER_CODE = """
-import functools
-import torch
-
-@functools.lru_cache
-def gain():
-    return {g}
-
-def f(x):
-    return -gain() * x
-
-class System:
-    dim = 2
-
-    def __call__(self, x):
-        return -{g} * x
-
-class Net(torch.nn.Module):
-    def forward(self, x):
-        return {g} * x.pow(2).sum(1)
-"""
-
-
-def _user_namespace(g):
-    ns = {"__name__": "user_spec"}
-    exec(_USER_CODE.format(g=g), ns)
-    return ns
 
 
 def test_fingerprint_hashes_the_code_of_user_classes_and_wrapped_functions():

@@ -1,5 +1,4 @@
 """Sampler-coverage evidence: clusters, hits, Good-Turing unseen mass, shapes, warnings."""
-
 import math
 
 import numpy as np

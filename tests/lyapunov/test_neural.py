@@ -1,5 +1,4 @@
 """NeuralLyapunov: positive definite by construction, clonable, picklable, movable."""
-
 import pickle
 
 import numpy as np

@@ -1,5 +1,4 @@
 """DictGramLyapunov: level objective (area under a decrease penalty) and the paper's hinge."""
-
 import pickle
 
 import numpy as np
@@ -7,7 +6,12 @@ import pytest
 import torch
 from sklearn.utils._param_validation import InvalidParameterError
 
-from roacert.lyapunov import DictGramLyapunov, QuadraticLyapunov, exact_level_2d, lie_derivative
+from roacert.lyapunov import (
+    DictGramLyapunov,
+    QuadraticLyapunov,
+    exact_level_2d,
+    lie_derivative,
+)
 from roacert.systems import LinearSystem
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
@@ -109,3 +113,13 @@ def test_gram_matrix_edits_reach_every_reader(vdp):
     assert float(D2(x)) == pytest.approx(2 * v0)
     with pytest.raises(ValueError, match="read-only"):  # a pickle too
         D2.Q_ *= 2
+
+
+def test_dictgram_is_pd_and_trains(vdp):
+    V = DictGramLyapunov(n_iter=200, random_state=0).fit(vdp)
+    assert np.linalg.eigvalsh(V.Q_).min() > 0
+    assert V.loss_curve_[-1] < V.loss_curve_[0]
+    V2 = DictGramLyapunov(n_iter=200, random_state=0).fit(vdp)
+    np.testing.assert_array_equal(V.Q_, V2.Q_)
+    rho, area = exact_level_2d(vdp, V)
+    assert rho > 0 and area > 0.3 * vdp.roa_area()

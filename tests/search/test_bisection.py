@@ -1,5 +1,4 @@
 """Bisection search on a known monotone answer."""
-
 import pytest
 from sklearn.base import clone
 

@@ -1,5 +1,4 @@
 """Peaks-over-threshold cross-check: sign convention, MLE vs scipy, bound, degenerate input."""
-
 import math
 
 import numpy as np

@@ -1,5 +1,4 @@
 """Goodness of fit: no plug-in p-value anywhere, calibrated p-values are uniform under H0."""
-
 import pathlib
 import re
 
