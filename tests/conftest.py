@@ -2,6 +2,7 @@ import pytest
 import torch
 
 from roacert.ground_truth import load_vdp_reference
+from roacert.lyapunov import QuadraticLyapunov
 from roacert.systems import VanDerPol
 
 
@@ -22,3 +23,8 @@ def one_torch_thread():
     torch.set_num_threads(1)
     yield
     torch.set_num_threads(n)
+
+
+@pytest.fixture(scope="module")
+def vdp_quad(vdp):
+    return vdp, QuadraticLyapunov.from_linearization(vdp)

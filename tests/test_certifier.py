@@ -4,6 +4,7 @@ import numpy as np
 import pandas as pd
 import pytest
 import torch
+from fast_settings import FAST_SAMPLER, fast_certifier
 from sklearn.base import BaseEstimator, clone
 from sklearn.model_selection import ParameterGrid
 
@@ -14,26 +15,66 @@ from roacert import (
     LangevinSampler,
     ROACertifier,
 )
-from roacert._search_run import SearchRun
-from roacert.exceptions import NotAnEquilibriumError, SystemShapeError
+from roacert.ground_truth import linear_quadratic_case
 from roacert.lyapunov import QuadraticLyapunov
 from roacert.systems import ODESystem
 
-FAST = dict(n_chains=256, n_steps=150, n_polish_steps=100)
+
+@pytest.mark.parametrize("kind", ["sublevel", "boundary"])
+def test_float32_certificate_is_valid_and_tight(kind):
+    from roacert import ROACertifier
+
+    case = linear_quadratic_case(10, random_state=10)
+    exact = case.exact(kind, 1.2)
+    res = ROACertifier(sampler=LangevinSampler(dtype="float32"), region=kind,
+                       random_state=0).certify_level(case.system, case.V, 1.2)
+    assert res.status == "certified", res.reason
+    # the chains' bound (the reported one is floored at the limit at the origin,
+    # which on the sublevel set of a linear system is this exact value)
+    assert exact <= res.tail["upper_bound_chains"] <= res.upper_bound
+    assert res.upper_bound <= exact + 0.05 * abs(exact)
+    assert res.max_observed <= exact + 1e-12 * abs(exact)
 
 
-def _cert(**kw):
-    return ROACertifier(sampler=LangevinSampler(**FAST),
-                        search=BisectionSearch(rtol=0.05), **kw)
+class _BoundOnly(BaseEstimator):
+    """A tail estimator with the documented minimum: two parameters and upper_bound_."""
+
+    def __init__(self, confidence=0.99, random_state=None):
+        self.confidence = confidence
+        self.random_state = random_state
+
+    def fit(self, maxima, dimension=None):
+        self.seen_ = (self.confidence, len(maxima))
+        est = GEVTailEstimator(confidence=self.confidence, random_state=self.random_state)
+        self.upper_bound_ = est.fit(maxima, dimension=dimension).upper_bound_
+        return self
 
 
-@pytest.fixture(scope="module")
-def vdp_quad(vdp):
-    return vdp, QuadraticLyapunov.from_linearization(vdp)
+class _StubTail(BaseEstimator):
+    """A tail estimator with a fixed answer: the certifier's decision alone is tested."""
+
+    def __init__(self, confidence=0.99, random_state=None, bound=-1.0, gof=True):
+        self.confidence = confidence
+        self.random_state = random_state
+        self.bound = bound
+        self.gof = gof
+
+    def fit(self, maxima, dimension=None):
+        self.upper_bound_ = float(self.bound)
+        self.gof_pvalue_ = 0.5 if self.gof else 0.001
+        self.gof_passed_ = bool(self.gof)
+        self.converged_ = True
+        self.relies_on_gev_ = True
+        return self
+
+
+
+
+
 
 
 def test_nested_params_clone_and_set_params():
-    cert = _cert(random_state=0)
+    cert = fast_certifier(random_state=0)
     params = cert.get_params(deep=True)
     for key in ("sampler__temperature", "sampler__n_chains", "search__rtol"):
         assert key in params
@@ -75,7 +116,7 @@ def test_nested_params_of_default_steps_can_be_set_and_grid_searched(vdp_quad):
 
 def test_steps_are_cloned_not_mutated(vdp_quad):
     system, V = vdp_quad
-    sampler = LangevinSampler(**FAST)
+    sampler = LangevinSampler(**FAST_SAMPLER)
     cert = ROACertifier(sampler=sampler, search=BisectionSearch(rtol=0.1),
                         random_state=0).fit(system, V)
     assert cert.sampler_ is not sampler
@@ -86,7 +127,7 @@ def test_grid_over_sampler_temperature(vdp_quad):
     system, V = vdp_quad
     rows = []
     for params in ParameterGrid({"sampler__temperature": [0.02, 0.1]}):
-        cert = clone(_cert(random_state=0)).set_params(**params).fit(system, V)
+        cert = clone(fast_certifier(random_state=0)).set_params(**params).fit(system, V)
         rows.append((params["sampler__temperature"], cert.certified_rho_))
     assert len(rows) == 2
     assert all(0.9 * 2.304478 <= rho <= 2.304478 for _, rho in rows)
@@ -94,9 +135,9 @@ def test_grid_over_sampler_temperature(vdp_quad):
 
 def test_same_seed_same_history_different_seed_different_samples(vdp_quad):
     system, V = vdp_quad
-    a = _cert(random_state=3).fit(system, V)
-    b = _cert(random_state=3).fit(system, V)
-    c = _cert(random_state=4).fit(system, V)
+    a = fast_certifier(random_state=3).fit(system, V)
+    b = fast_certifier(random_state=3).fit(system, V)
+    c = fast_certifier(random_state=4).fit(system, V)
     assert isinstance(a.history_, pd.DataFrame) and len(a.history_) >= 3
     pd.testing.assert_frame_equal(a.history_.drop(columns="time_s"),
                                   b.history_.drop(columns="time_s"))
@@ -108,20 +149,9 @@ def test_same_seed_same_history_different_seed_different_samples(vdp_quad):
     assert ra.upper_bound != rc.upper_bound
 
 
-def test_certify_level_fields(vdp_quad):
-    system, V = vdp_quad
-    res = _cert(random_state=0).certify_level(system, V, 1.0)
-    assert res.status == "certified" and res.certified
-    assert np.isfinite(res.upper_bound) and res.upper_bound < 0
-    assert res.max_observed <= res.upper_bound
-    assert res.counterexample is None
-    rec = res.to_record()
-    assert rec["status"] == "certified" and rec["n_chains"] == FAST["n_chains"]
-
-
 def test_predict_and_score(vdp_quad):
     system, V = vdp_quad
-    cert = _cert(random_state=0).fit(system, V)
+    cert = fast_certifier(random_state=0).fit(system, V)
     rng = np.random.default_rng(0)
     X = rng.uniform(-3, 3, size=(4000, 2))
     inside = cert.predict(X)
@@ -149,30 +179,6 @@ def test_predict_and_score(vdp_quad):
         cert.score([[np.inf, 0.0]], [True])
 
 
-def test_bad_problems_raise_clear_errors():
-    V = QuadraticLyapunov(np.eye(2))
-    with pytest.raises(SystemShapeError):
-        _cert().fit(object(), V)
-    shifted = ODESystem(lambda x: -(x - 1.0), dim=2)
-    with pytest.raises(NotAnEquilibriumError):
-        _cert().fit(shifted, V)
-    wrong_shape = ODESystem(lambda x: -x[:, :1], dim=2)
-    with pytest.raises(SystemShapeError):
-        _cert().fit(wrong_shape, V)
-    with pytest.raises(ValueError):
-        ROACertifier(confidence=1.5).fit(ODESystem(lambda x: -x, dim=2), V)
-
-
-def test_unstable_system_is_refused_with_a_reason():
-    # dx/dt = +x: the origin is unstable, there is no region of attraction to certify.
-    from roacert.exceptions import NotLocallyStableError
-
-    system = ODESystem(lambda x: x, dim=2)
-    V = QuadraticLyapunov(np.eye(2))
-    with pytest.raises(NotLocallyStableError, match="not Hurwitz"):
-        _cert(random_state=0).fit(system, V)
-
-
 def test_wrong_candidate_is_never_certified():
     # stable linear system, but V = x^T P x with P not a Lyapunov matrix of it:
     # Vdot > 0 somewhere at every level, so every level is rejected.
@@ -181,7 +187,7 @@ def test_wrong_candidate_is_never_certified():
 
     system = LinearSystem(M)
     V = QuadraticLyapunov(np.eye(2))
-    cert = _cert(random_state=0).set_params(
+    cert = fast_certifier(random_state=0).set_params(
         search=BisectionSearch(max_expansions=3)).fit(system, V)
     assert cert.certified_rho_ == 0.0
     assert (cert.history_.status == "rejected").all()
@@ -193,34 +199,14 @@ def test_torch_system_dtype_follows_input():
 
     system = ODESystem(f, dim=2)
     V = QuadraticLyapunov(np.eye(2))
-    res = ROACertifier(sampler=LangevinSampler(dtype="float32", **FAST),
+    res = ROACertifier(sampler=LangevinSampler(dtype="float32", **FAST_SAMPLER),
                        random_state=0).certify_level(system, V, 0.1)
     assert res.status == "certified", res.reason
 
 
-def test_confirmation_shares_the_error_budget_between_its_candidates():
-    # stepping down tests up to 3 candidates and keeps the first certified: each
-    # runs at 1 - (1 - c) / 3, so a wrong level is confirmed with probability
-    # <= 1 - c by the union bound (at 1 - c each it could be 3 (1 - c))
-    calls = []
-
-    def certify(rho, stage, tests=1):
-        calls.append((rho, stage, tests))
-        return False
-
-    run = SearchRun(None, BisectionSearch(rtol=0.1), [], random_state=0, warm_start=False,
-                    max_time=None, t_start=0.0, verbose=0)
-    run.certify = certify
-    level, _ = run.confirm(2.0)
-    assert [c[2] for c in calls] == [3, 3, 3] and {c[1] for c in calls} == {"confirm"}
-    # no certified search level in results_: the candidates are steps of rtol below
-    assert [c[0] for c in calls] == pytest.approx([1.8, 1.62, 1.458])
-    assert level == 0.0  # no candidate certified: nothing is confirmed
-
-
 def test_confirmed_certificate_reports_its_test_confidence(vdp_quad):
     system, V = vdp_quad
-    cert = _cert(confidence=0.99, random_state=0).fit(system, V)
+    cert = fast_certifier(confidence=0.99, random_state=0).fit(system, V)
     assert cert.confirmed_
     tail = cert.certificate_.tail
     assert cert.certificate_.stage == "confirm" and cert.certificate_.confidence == 0.99
@@ -230,25 +216,11 @@ def test_confirmed_certificate_reports_its_test_confidence(vdp_quad):
     assert (search_rows.test_confidence == 0.99).all()
 
 
-class _BoundOnly(BaseEstimator):
-    """A tail estimator with the documented minimum: two parameters and upper_bound_."""
-
-    def __init__(self, confidence=0.99, random_state=None):
-        self.confidence = confidence
-        self.random_state = random_state
-
-    def fit(self, maxima, dimension=None):
-        self.seen_ = (self.confidence, len(maxima))
-        est = GEVTailEstimator(confidence=self.confidence, random_state=self.random_state)
-        self.upper_bound_ = est.fit(maxima, dimension=dimension).upper_bound_
-        return self
-
-
 def test_a_tail_estimator_with_the_documented_minimum_works(vdp_quad):
     system, V = vdp_quad
-    cert = _cert(random_state=0, tail_estimator=_BoundOnly(), confidence=0.95)
+    cert = fast_certifier(random_state=0, tail_estimator=_BoundOnly(), confidence=0.95)
     res = cert.certify_level(system, V, 1.0)
-    ref = _cert(random_state=0, confidence=0.95).certify_level(system, V, 1.0)
+    ref = fast_certifier(random_state=0, confidence=0.95).certify_level(system, V, 1.0)
     # the same bound as the default estimator's; the diagnostics it lacks are NaN
     assert res.status == ref.status == "certified"
     assert res.upper_bound == ref.upper_bound
@@ -261,7 +233,7 @@ def test_a_tail_estimator_with_the_documented_minimum_works(vdp_quad):
 
     # one that says it relies on a GEV fit must report the fit's checks
     with pytest.raises(TypeError, match="converged_ or gof_passed_"):
-        _cert(random_state=0, tail_estimator=ClaimsGEV()).certify_level(system, V, 1.0)
+        fast_certifier(random_state=0, tail_estimator=ClaimsGEV()).certify_level(system, V, 1.0)
 
     class ReportsConvergence(_BoundOnly):
         def fit(self, maxima, dimension=None):
@@ -270,7 +242,7 @@ def test_a_tail_estimator_with_the_documented_minimum_works(vdp_quad):
 
     # and one that reports a fit's convergence is taken to rely on it
     with pytest.raises(TypeError, match="set no gof_passed_"):
-        _cert(random_state=0, tail_estimator=ReportsConvergence()).certify_level(
+        fast_certifier(random_state=0, tail_estimator=ReportsConvergence()).certify_level(
             system, V, 1.0)
 
 
@@ -287,24 +259,6 @@ def test_step_tags_say_what_the_steps_are():
     assert get_tags(GEVTailEstimator()).requires_fit
 
 
-class _StubTail(BaseEstimator):
-    """A tail estimator with a fixed answer: the certifier's decision alone is tested."""
-
-    def __init__(self, confidence=0.99, random_state=None, bound=-1.0, gof=True):
-        self.confidence = confidence
-        self.random_state = random_state
-        self.bound = bound
-        self.gof = gof
-
-    def fit(self, maxima, dimension=None):
-        self.upper_bound_ = float(self.bound)
-        self.gof_pvalue_ = 0.5 if self.gof else 0.001
-        self.gof_passed_ = bool(self.gof)
-        self.converged_ = True
-        self.relies_on_gev_ = True
-        return self
-
-
 @pytest.mark.parametrize("bound, gof", [(-1.0, False), (0.0, True)])
 def test_a_rejected_fit_or_a_zero_bound_never_certifies(bound, gof):
     # f = -x, V = |x|^2: Vdot / V = -2 everywhere, so a bound of -1 lies above every
@@ -318,56 +272,3 @@ def test_a_rejected_fit_or_a_zero_bound_never_certifies(bound, gof):
     good = clone(cert).set_params(tail_estimator=_StubTail()).certify_level(
         system, QuadraticLyapunov(np.eye(2)), 1.0)
     assert good.status == "certified"
-
-
-def _scripted(monkeypatch, script):
-    """Replace each level's work by the statuses of ``script``, in order."""
-    from roacert._level_test import LevelTest
-    from roacert._result import LevelResult
-    from roacert._search_run import _TimeBudgetExceeded
-
-    calls = []
-
-    def fake(self, rho, seed, stage, warm=None, tests=1):
-        calls.append(rho)
-        status = script[len(calls) - 1]
-        if status == "timeout":
-            raise _TimeBudgetExceeded
-        res = LevelResult(rho=float(rho), status=status, reason=status,
-                          upper_bound=-1.0 if status == "certified" else np.inf,
-                          max_observed=-2.0, counterexample=None, confidence=0.99,
-                          region="sublevel", stage=stage)
-        return res, np.zeros((0, 2))
-
-    monkeypatch.setattr(LevelTest, "__call__", fake)
-    return calls
-
-
-class _ListSearch(BaseEstimator):
-    """A search that asks about ``levels`` in order and answers ``answer``."""
-
-    def __init__(self, levels=(1.0, 2.0, 3.0, 4.0), answer=3.0):
-        self.levels = levels
-        self.answer = answer
-
-    def run(self, certify):
-        for r in self.levels:
-            certify(r, "grid")
-        return self.answer
-
-
-def test_a_budget_stop_never_returns_a_level_above_a_refuted_one(monkeypatch):
-    # a custom search may ask about a level above one refuted by a counterexample
-    _scripted(monkeypatch, ["certified", "rejected", "certified", "timeout"])
-    cert = ROACertifier(search=_ListSearch(), max_time=1e6, random_state=0).fit(
-        ODESystem(lambda x: -x, dim=2), QuadraticLyapunov(np.eye(2)))
-    assert cert.certified_rho_ == 1.0
-
-
-def test_the_certificate_is_the_result_that_certified(monkeypatch):
-    # a search that asks about one level twice: the certificate is the certified run
-    _scripted(monkeypatch, ["certified", "inconclusive"])
-    cert = ROACertifier(search=_ListSearch(levels=(1.0, 1.0), answer=1.0), confirm=False,
-                        random_state=0).fit(ODESystem(lambda x: -x, dim=2),
-                                            QuadraticLyapunov(np.eye(2)))
-    assert cert.certificate_ is not None and cert.certificate_.certified

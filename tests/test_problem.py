@@ -1,11 +1,41 @@
-"""Checks of a problem before any level: the linearization and its stability proof."""
+"""Checks of a problem before any level: refusals, the linearization and its stability proof."""
+
 import numpy as np
 import pytest
+from fast_settings import fast_certifier
 
+from roacert import (
+    ROACertifier,
+)
+from roacert.exceptions import NotAnEquilibriumError, SystemShapeError
 from roacert.lyapunov import (
     QuadraticLyapunov,
 )
-from roacert.systems import LinearSystem
+from roacert.systems import LinearSystem, ODESystem
+
+
+def test_bad_problems_raise_clear_errors():
+    V = QuadraticLyapunov(np.eye(2))
+    with pytest.raises(SystemShapeError):
+        fast_certifier().fit(object(), V)
+    shifted = ODESystem(lambda x: -(x - 1.0), dim=2)
+    with pytest.raises(NotAnEquilibriumError):
+        fast_certifier().fit(shifted, V)
+    wrong_shape = ODESystem(lambda x: -x[:, :1], dim=2)
+    with pytest.raises(SystemShapeError):
+        fast_certifier().fit(wrong_shape, V)
+    with pytest.raises(ValueError):
+        ROACertifier(confidence=1.5).fit(ODESystem(lambda x: -x, dim=2), V)
+
+
+def test_unstable_system_is_refused_with_a_reason():
+    # dx/dt = +x: the origin is unstable, there is no region of attraction to certify.
+    from roacert.exceptions import NotLocallyStableError
+
+    system = ODESystem(lambda x: x, dim=2)
+    V = QuadraticLyapunov(np.eye(2))
+    with pytest.raises(NotLocallyStableError, match="not Hurwitz"):
+        fast_certifier(random_state=0).fit(system, V)
 
 
 @pytest.mark.parametrize("shear, proved", [(0.5, True), (5.0, False)])

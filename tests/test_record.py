@@ -1,4 +1,5 @@
 """Certificates as records: to_dict / to_json / load_certificate / from_record, fingerprints."""
+
 import json
 import os
 import subprocess

@@ -1,4 +1,5 @@
 """SOS (cvxpy + Clarabel) and Drake baselines: polynomial forms, fixed-V levels, alternation."""
+
 import numpy as np
 import pytest
 import torch

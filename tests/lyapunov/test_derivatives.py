@@ -1,4 +1,5 @@
 """Hessians of candidates at the origin by batched autograd."""
+
 import numpy as np
 import pytest
 import torch

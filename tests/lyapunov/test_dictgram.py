@@ -1,4 +1,5 @@
 """DictGramLyapunov: level objective (area under a decrease penalty) and the paper's hinge."""
+
 import pickle
 
 import numpy as np

@@ -1,4 +1,5 @@
 """Exact two-dimensional levels: refusal of non-finite values."""
+
 import numpy as np
 import pytest
 import torch

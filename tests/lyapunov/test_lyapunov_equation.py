@@ -1,4 +1,5 @@
 """The recursive blocked Bartels-Stewart solve of ``A X + X A^T = Q``."""
+
 import numpy as np
 import pytest
 import scipy.linalg

@@ -1,4 +1,5 @@
 """NeuralLyapunov: positive definite by construction, clonable, picklable, movable."""
+
 import pickle
 
 import numpy as np

@@ -1,4 +1,5 @@
 """PolynomialLyapunov: values, Lie derivatives and the linear terms."""
+
 import numpy as np
 import pytest
 import torch

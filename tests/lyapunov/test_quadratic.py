@@ -1,4 +1,5 @@
 """QuadraticLyapunov from the linearization, continuous and discrete time."""
+
 import numpy as np
 import pytest
 

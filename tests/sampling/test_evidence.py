@@ -1,4 +1,5 @@
 """Sampler-coverage evidence: clusters, hits, Good-Turing unseen mass, shapes, warnings."""
+
 import math
 
 import numpy as np

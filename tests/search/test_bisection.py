@@ -1,4 +1,5 @@
 """Bisection search on a known monotone answer."""
+
 import pytest
 from sklearn.base import clone
 

@@ -1,4 +1,5 @@
 """Batched autograd Jacobians and the errors for numpy code or lost autograd."""
+
 import numpy as np
 import pytest
 import torch

@@ -1,4 +1,5 @@
 """The time attribute of every system."""
+
 import numpy as np
 import pytest
 

@@ -1,4 +1,5 @@
 """Benchmark plants: rest at the origin, LQR stabilises them, textbook equations."""
+
 import numpy as np
 import pytest
 import torch

@@ -78,6 +78,7 @@ def test_check_hurwitz_refuses_an_eigenvalue_on_the_imaginary_axis(A):
     A marginal linearization (an eigenvalue with real part exactly 0) is not
     locally exponentially stable: it must be refused like an unstable one.
     """
+
     assert np.max(np.linalg.eigvals(A).real) == 0.0
     with pytest.raises(NotLocallyStableError, match="not Hurwitz"):
         check_hurwitz(A)

@@ -1,4 +1,5 @@
 """Closed loops, saturation, linearization of plants and LQR."""
+
 import numpy as np
 import pytest
 import scipy.linalg

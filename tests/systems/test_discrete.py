@@ -1,4 +1,5 @@
 """Discrete-time systems, their discretizations and the Schur checks."""
+
 import math
 
 import numpy as np

@@ -1,4 +1,5 @@
 """LinearSystem: random dense systems."""
+
 import numpy as np
 
 from roacert.systems import LinearSystem

@@ -1,4 +1,5 @@
 """SeparableCubic: refusal of non-finite rates."""
+
 import numpy as np
 import pytest
 

@@ -1,4 +1,5 @@
 """VanDerPol: reference values and the reversed oscillator."""
+
 import numpy as np
 import torch
 

@@ -1,4 +1,5 @@
 """BlockMaxima: rows are blocks, parameters and errors."""
+
 import numpy as np
 import pytest
 from sklearn.base import clone

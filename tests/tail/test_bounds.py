@@ -1,4 +1,5 @@
 """Endpoint bounds: order-statistic formula, atoms, the profile bound of a Gumbel sample."""
+
 import math
 
 import numpy as np

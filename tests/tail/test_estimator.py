@@ -1,4 +1,5 @@
 """GEVTailEstimator: scikit-learn checks, bounds by method, degenerate input."""
+
 import math
 
 import numpy as np

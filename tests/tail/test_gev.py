@@ -1,4 +1,5 @@
 """GEV distribution and fit: sign convention, parameter recovery, the endpoint."""
+
 import math
 
 import numpy as np

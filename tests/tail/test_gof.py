@@ -1,4 +1,5 @@
 """Goodness of fit: no plug-in p-value anywhere, calibrated p-values are uniform under H0."""
+
 import pathlib
 import re
 

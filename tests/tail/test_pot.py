@@ -1,4 +1,5 @@
 """Peaks-over-threshold cross-check: sign convention, MLE vs scipy, bound, degenerate input."""
+
 import math
 
 import numpy as np

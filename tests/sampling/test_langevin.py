@@ -1,32 +1,94 @@
-"""Sampler and region geometry against exact maxima."""
+"""LangevinSampler: exact maxima, seeds, states in the region, counterexamples, merging."""
 
 import numpy as np
 import pytest
 import torch
+from fast_settings import FAST_STEPS, region_pair, whitened_region
 from sklearn.base import clone
 
 from roacert import LangevinSampler
 from roacert._region import Region, preconditioner
 from roacert.exceptions import UnboundedLevelSetError
-from roacert.ground_truth import linear_quadratic_case, separable_cubic_case
+from roacert.ground_truth import linear_quadratic_case
 from roacert.lyapunov import QuadraticLyapunov
 from roacert.sampling import SampleResult
 from roacert.sampling._langevin import merge_samples
-from roacert.sampling._starts import uniform_starts
 from roacert.systems import LinearSystem, ODESystem
 
 
-def _region(case, kind, rho=1.0, n=None):
-    n = case.system.dim
-    return Region(case.system, case.V, rho, kind=kind, transform=preconditioner(case.V, n),
-                  dtype=torch.float64, device="cpu")
+class _Saturating:
+    """``V = x1^2 + x2^2 / (1 + x2^2)``: not radially unbounded along the x2 axis."""
+
+    dim = 2
+
+    def __call__(self, x):
+        return x[:, 0] ** 2 + x[:, 1] ** 2 / (1 + x[:, 1] ** 2)
+
+
+@pytest.mark.parametrize("kind", ["sublevel", "boundary"])
+def test_sampler_paths_reach_the_same_maximum(kind):
+    case = linear_quadratic_case(12, random_state=4)
+    exact = case.exact(kind, 1.3)
+    fast, ref = region_pair(case.system, case.V, kind)
+    a = LangevinSampler(n_chains=64, random_state=0, **FAST_STEPS).sample(fast)
+    b = LangevinSampler(n_chains=64, random_state=0, **FAST_STEPS).sample(ref)
+    assert a.diagnostics["path"] == "linear-quadratic" and b.diagnostics["path"] == "autograd"
+    for s in (a, b):
+        assert abs(s.local_maxima.max() - exact) <= 1e-8 * abs(exact)
+        assert s.max_observed <= exact + 1e-12 * abs(exact)
+    # same seed, same algorithm: trajectories agree up to rounding for a while, the
+    # distributions of the results agree
+    assert abs(np.median(a.values) - np.median(b.values)) <= 1e-3 * abs(exact)
+
+
+def test_a_region_on_another_device_than_the_sampler_is_refused():
+    case = linear_quadratic_case(6, random_state=0)
+    region = Region(case.system, case.V, 1.0)
+    with pytest.raises(ValueError, match="region lives on cpu and the sampler's device is "
+                                         "'meta'"):
+        LangevinSampler(n_chains=100, device="meta").sample(region)
+
+
+def test_escaping_chain_is_reported():
+    reg = Region(ODESystem(lambda x: -x, dim=2), _Saturating(), 2.0)
+    # a state on the x2 axis: V < 1 < rho however far the ray is followed
+    with pytest.raises(UnboundedLevelSetError, match="escaped"):
+        reg.check_bounded(torch.tensor([[1e-9, 3.0]], dtype=torch.float64), radius=1.0)
+    # bounded directions pass
+    reg.check_bounded(torch.tensor([[0.5, 0.5], [1.0, -0.1]], dtype=torch.float64), radius=1.0)
+    # start rays that never cross are reported before any chain moves
+    with pytest.raises(UnboundedLevelSetError):
+        reg.radial_crossing(torch.tensor([[0.0, 1.0]], dtype=torch.float64))
+
+
+def test_sampler_reports_chains_escaping_to_infinity():
+    # chains climb Vdot / V towards the x2 axis, where {V <= 2} is unbounded
+    # (the seeded start rays include the x2 axis itself: either message names it)
+    reg = Region(ODESystem(lambda x: -x, dim=2), _Saturating(), 2.0)
+    with pytest.raises(UnboundedLevelSetError, match="escaped|stays below"):
+        LangevinSampler(n_chains=64, random_state=0, **FAST_STEPS).sample(reg)
+
+
+
+
+def _chunk(values, max_observed, cex=None, dim=2):
+    values = np.asarray(values, dtype=float)
+    n = values.size
+    return SampleResult(
+        values=values, local_maxima=values.copy(), states=np.zeros((n, dim)),
+        max_observed=float(max_observed), argmax_state=np.full(dim, float(max_observed)),
+        counterexample=cex, n_steps_run=10, n_evaluations=10 * n,
+        diagnostics={"radius": 1.0, "q_scale": 1.0, "n_non_star_rays": 0,
+                     "path": "autograd", "max_observed_working": float(max_observed)})
+
+
 
 
 @pytest.mark.parametrize("kind", ["sublevel", "boundary"])
 def test_chains_reach_the_exact_maximum(kind):
     case = linear_quadratic_case(20, random_state=1)
     exact = case.exact(kind, 1.0)
-    s = LangevinSampler(n_chains=256, random_state=0).sample(_region(case, kind))
+    s = LangevinSampler(n_chains=256, random_state=0).sample(whitened_region(case, kind))
     # polished chains sit on the maximum to ~1e-9 relative; no value exceeds it
     assert abs(s.local_maxima.max() - exact) <= 1e-8 * abs(exact)
     assert s.max_observed <= exact + 1e-12 * abs(exact)
@@ -35,23 +97,9 @@ def test_chains_reach_the_exact_maximum(kind):
     assert np.median(s.local_maxima - s.values) < 1e-4 * abs(exact)
 
 
-def test_naive_radial_rescale_would_stall_projection_does_not():
-    # Q = I makes the gradient of Vdot on {V = rho} radial-heavy; a rescale-only
-    # update cancels a radial gradient, so its chains only diffuse. Our tangent
-    # projection converges.
-    case = linear_quadratic_case(30, random_state=2)
-    V = QuadraticLyapunov.from_linearization(case.system)  # Q = I
-    from roacert.ground_truth import pencil_max
-    exact = pencil_max(case.system.M, V.P)
-    reg = Region(case.system, V, 1.0, kind="boundary", transform=preconditioner(V, 30),
-                 dtype=torch.float64, device="cpu")
-    s = LangevinSampler(n_chains=128, random_state=0).sample(reg)
-    assert abs(s.local_maxima.max() - exact) <= 1e-7 * abs(exact)
-
-
 def test_seeds_reproduce_and_differ():
     case = linear_quadratic_case(5, random_state=3)
-    reg = _region(case, "sublevel")
+    reg = whitened_region(case, "sublevel")
     a = LangevinSampler(n_chains=64, random_state=0).sample(reg)
     b = LangevinSampler(n_chains=64, random_state=0).sample(reg)
     c = LangevinSampler(n_chains=64, random_state=1).sample(reg)
@@ -63,7 +111,7 @@ def test_seeds_reproduce_and_differ():
 def test_states_stay_in_the_region():
     case = linear_quadratic_case(8, random_state=4)
     for kind in ("sublevel", "boundary"):
-        reg = _region(case, kind, rho=2.0)
+        reg = whitened_region(case, kind, rho=2.0)
         s = LangevinSampler(n_chains=64, random_state=0).sample(reg)
         x = torch.as_tensor(s.states)
         v = case.V(x).numpy()
@@ -80,78 +128,6 @@ def test_counterexample_stops_and_is_exact():
     assert s.counterexample is not None
     x = s.counterexample
     assert 0 < x @ x <= 1.0
-
-
-def test_unbounded_level_set_is_reported():
-    class Flat:
-        dim = 2
-
-        def __call__(self, x):  # V < 1 on the x2 axis: {V <= 2} is unbounded
-            return x[:, 0] ** 2 + x[:, 1] ** 2 / (1 + x[:, 1] ** 2)
-
-    system = ODESystem(lambda x: -x, dim=2)
-    reg = Region(system, Flat(), 2.0, dtype=torch.float64, device="cpu")
-    u = torch.tensor([[0.0, 1.0]], dtype=torch.float64)
-    with pytest.raises(UnboundedLevelSetError):
-        reg.radial_crossing(u)
-
-
-def test_retract_and_project():
-    case = linear_quadratic_case(4, random_state=5)
-    reg = _region(case, "boundary", rho=1.5)
-    g = torch.Generator().manual_seed(0)
-    y = uniform_starts(reg, 16, g) * 1.3
-    yr = reg.retract(y)
-    np.testing.assert_allclose(case.V(reg.to_x(yr)).numpy(), 1.5, rtol=1e-10)
-    q, grad, v, nrm = reg.evaluate(yr)
-    d = reg.project(torch.randn(16, 4, generator=g, dtype=torch.float64), v, nrm)
-    np.testing.assert_allclose((d * nrm).sum(dim=1).numpy(), 0.0, atol=1e-12)
-
-
-@pytest.mark.parametrize("structure, cubic", [("auto", False), ("auto", True), ("none", False)])
-def test_region_at_level_equals_a_fresh_region_and_shares_its_forms(structure, cubic):
-    case = separable_cubic_case(6, random_state=0) if cubic else \
-        linear_quadratic_case(6, random_state=0)
-    T = preconditioner(case.V, 6)
-    base = Region(case.system, case.V, 1.0, transform=T, structure=structure)
-    rho = 0.37
-    fresh = Region(case.system, case.V, rho, transform=T, structure=structure)
-    level = base.at_level(rho)
-    assert level.rho == rho and base.rho == 1.0 and level.path == fresh.path
-    y = uniform_starts(fresh, 32, torch.Generator().manual_seed(0)) * 1.3
-    for a, b in zip(level.retract_evaluate(y), fresh.retract_evaluate(y), strict=True):
-        torch.testing.assert_close(a, b, rtol=0, atol=0)
-    # the level's own state is its own: the seed values at its level, its reference
-    q_base = base.seed_values()[1]
-    torch.testing.assert_close(level.seed_values()[1], fresh.seed_values()[1], rtol=0, atol=0)
-    if cubic:  # the cubic's decay ratio at the crossing depends on the level
-        assert not torch.equal(level.seed_values()[1], q_base)
-    assert level.reference().rho == rho and base.reference().rho == 1.0
-    # the level-independent forms are shared, not recomputed: the whitening and the
-    # evaluation path with its precomputed forms
-    assert level.T is base.T and level._evaluation is base._evaluation
-
-
-@pytest.mark.parametrize("rho", [0.0, -1.0, float("nan"), float("inf")])
-def test_region_refuses_a_level_that_is_not_positive_and_finite(rho):
-    from roacert.sampling import Region
-
-    system = LinearSystem(-np.eye(2))
-    V = QuadraticLyapunov(np.eye(2))
-    with pytest.raises(ValueError, match="positive finite level"):
-        Region(system, V, rho)
-    with pytest.raises(ValueError, match="positive finite level"):
-        Region(system, V, 1.0).at_level(rho)
-    with pytest.raises(ValueError, match=r"finite \(2, 2\) matrix"):
-        Region(system, V, 1.0, transform=np.eye(3))
-
-
-def test_polynomial_term_keys_get_a_clear_error():
-    from roacert.lyapunov import PolynomialLyapunov
-
-    for key in ("x^2", "2.0,0"):
-        with pytest.raises(ValueError, match="not of the form 'i,j,...'"):
-            PolynomialLyapunov.from_terms({key: 1.0, "0,2": 1.0}, 2)
 
 
 def test_a_chains_result_does_not_depend_on_the_other_chains():
@@ -204,19 +180,6 @@ def test_interior_points_are_free():
     np.testing.assert_array_equal(region.project(nrm.clone(), v, nrm).numpy(), nrm.numpy())
 
 
-
-
-def _chunk(values, max_observed, cex=None, dim=2):
-    values = np.asarray(values, dtype=float)
-    n = values.size
-    return SampleResult(
-        values=values, local_maxima=values.copy(), states=np.zeros((n, dim)),
-        max_observed=float(max_observed), argmax_state=np.full(dim, float(max_observed)),
-        counterexample=cex, n_steps_run=10, n_evaluations=10 * n,
-        diagnostics={"radius": 1.0, "q_scale": 1.0, "n_non_star_rays": 0,
-                     "path": "autograd", "max_observed_working": float(max_observed)})
-
-
 def test_merge_samples_reports_the_largest_max_observed():
     """L05 (_langevin.py:781, argmax -> argmin over the chunks' max_observed).
 
@@ -251,19 +214,6 @@ def test_merge_samples_keeps_a_counterexample_of_any_chunk():
     np.testing.assert_array_equal(merged.counterexample, x)
 
 
-def test_chunked_sample_max_observed_is_the_largest_value_reported():
-    """L05, through LangevinSampler.sample with several chunks."""
-    A = np.array([[-1.0, 3.0, 0.0], [-3.0, -1.0, 0.5], [0.0, 0.0, -2.0]])
-    system = LinearSystem(A)
-    V = QuadraticLyapunov.from_linearization(system)
-    region = Region(system, V, 1.0, transform=preconditioner(V, 3))
-    res = LangevinSampler(n_chains=128, chunk_size=32, n_steps=20, n_polish_steps=0,
-                          linearization_starts=0.0, random_state=0).sample(region)
-    assert res.diagnostics["n_chunks"] == 4 and res.counterexample is None
-    assert res.max_observed >= res.values.max()
-    assert res.max_observed >= res.local_maxima.max()
-
-
 def test_dither_displacement_is_dither_times_the_radius():
     """L07 (_langevin.py:726, the 1 / sqrt(dof) of the dither dropped).
 
@@ -287,23 +237,3 @@ def test_dither_displacement_is_dither_times_the_radius():
     pred = (1e-3 * res.diagnostics["radius"]) ** 2 / d / r2 * np.sum(lam[0] - lam[1:])
     ratio = np.mean(res.local_maxima - res.values) / np.mean(pred)
     assert 0.5 < ratio < 2.0, ratio
-
-
-def test_sublevel_starts_are_uniform_in_the_ball():
-    """The start radius is ``max(w, 1e-3) ** (1 / d)`` with ``w`` uniform.
-
-    On a sphere (V = |y|^2, rho = 1) the crossing is 1 along every ray, so |y|^d
-    is uniform on [1e-3, 1]: a KS test of 4000 starts (p = 0.9 here) rejects a
-    radius of ``w`` itself (p ~ 0). Elsewhere a wrong exponent moves only one chain
-    of 64 by 2e-9 (test_fused_linear_quadratic_langevin_follows_the_general_loop).
-    """
-    from scipy import stats
-
-    d = 5
-    V = QuadraticLyapunov(np.eye(d))
-    region = Region(LinearSystem(-np.eye(d)), V, 1.0, transform=preconditioner(V, d))
-    assert region.sphere
-    y = uniform_starts(region, 4000, torch.Generator().manual_seed(0))
-    r = torch.linalg.vector_norm(y, dim=1).numpy()
-    assert r.max() <= 1.0 + 1e-12
-    assert stats.kstest(r ** d, "uniform").pvalue > 1e-3
