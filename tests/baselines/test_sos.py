@@ -6,7 +6,6 @@ import torch
 
 pytest.importorskip("cvxpy")
 pytest.importorskip("clarabel")
-
 from sklearn.utils._param_validation import InvalidParameterError  # noqa: E402
 
 from roacert.baselines.sos import (  # noqa: E402
