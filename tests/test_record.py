@@ -377,7 +377,7 @@ def test_fingerprint_does_not_depend_on_dict_insertion_order():
     assert fingerprint(p) == fingerprint(q)
 
 
-# ------------------------------------------ fingerprints of format 2 (review findings)
+# ------------------------------------------ fingerprints of format 2
 def test_fingerprint_leaves_out_declared_caches():
     system = VanDerPol()
     before = fingerprint(system)

@@ -345,7 +345,7 @@ def test_a_state_where_vdot_is_exactly_zero_is_a_counterexample():
 
 
 def test_a_tail_estimator_without_confidence_is_refused_before_any_level():
-    """C05 (_certifier.py:438, "confidence" dropped from the tail's required params).
+    """A tail estimator without a ``confidence`` parameter is refused at once.
 
     The certifier sets the tail estimator's confidence at every level; a step
     without that parameter must get the TypeError that names it, not a KeyError

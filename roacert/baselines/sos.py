@@ -653,7 +653,7 @@ class SOSRegionOfAttraction(BaseEstimator):
     level 1) meets the first constraint with the previous multiplier, so each
     round's fixed-V level is usually close to or above 1, but not always: the
     previous ``V`` may miss the ``eps`` margins, and the level step re-solves its
-    own multiplier (one review run with ``lambda_degree=0`` gave 0.998). The
+    own multiplier (one run with ``lambda_degree=0`` gave 0.998). The
     alternation keeps the best round by its volume proxy and reports the fixed-V
     SOS level of that round's ``V`` (solved again after scaling). The V step's objective, the mean
     of ``V`` over states sampled in and just beyond ``{V_prev <= 1}``, is a
