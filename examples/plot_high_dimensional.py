@@ -20,8 +20,8 @@ this family at ``N = 2``; at ``N = 10`` its Gram matrix is 285 x 285, and the
 dense interior-point system would need about 12 GB, so it is not attempted. The
 certifier, with its default sampler, took 4.2–5.6 s at ``N = 200`` on two CPU
 cores in four runs (8–10 s for the whole script with its figures), and 25–28 s at
-``N = 500`` over four fits (the commits and commands are in
-``benchmarks/results/cubic500_example_times_session10.log``;
+``N = 500`` over four fits (the commits and commands are in a log in git
+history, commit 49fa408, file ``benchmarks/results/cubic500_example_times_*.log``;
 ``python -m benchmarks scalability`` measures the cost against ``N``). On a GPU,
 pass ``LangevinSampler(device="cuda")``: nothing else changes.
 """

@@ -102,7 +102,8 @@ def solve_continuous_lyapunov(a, q, schur=None):
     The same equation and the same method (Bartels-Stewart on the real Schur
     form) as :func:`scipy.linalg.solve_continuous_lyapunov`, with the triangular
     stage in matrix products: the results agree to rounding, and at ``n = 2000``
-    the solve was 13.8x faster on 2 cores (``benchmarks/bench_lyapunov.py``).
+    the solve was 13.8x faster on 2 cores
+    (``python -m benchmarks throughput --parts lyapunov``).
 
     Parameters
     ----------

@@ -156,7 +156,8 @@ def profile_endpoint_bound(x, confidence=0.99):
     ``xi <= 0``, and the likelihood-ratio statistic is close to its chi-square
     limit. That limit is *not* proved here for ``xi <= -1/2`` (the non-regular
     range, Smith 1985), and measured it under-covers there: with 500 repetitions
-    per cell (``benchmarks/results/coverage_profile_500_session12.log``), 0.93-0.98
+    per cell (log in git history, commit cd8244c, file
+    ``benchmarks/results/coverage_profile_500_*.log``), 0.93-0.98
     for a nominal 0.99 and 0.62-0.80 for a nominal 0.9 at ``xi`` in
     ``{-0.7, -1}`` (``n`` in 50-200), 0.98-0.99 and 0.83-0.87 at ``xi = -0.3``,
     0.98-1.00 at ``xi = -1.5``. Do not certify with this bound alone; the
@@ -300,8 +301,9 @@ def order_statistic_bound(x, confidence=0.99, k=None, tail_exponent=None, allow_
     covered. ``r`` grows with ``a``, so an upper bound on ``a`` (for a smooth maximum
     on the boundary of a ``d``-dimensional set, ``a = (d + 1)/2``) gives a conservative
     bound; the plug-in ``a`` is not conservative and its level is a measured fact
-    (``benchmarks/coverage.py``, ``order_stat(plug-in a)``: 0.74 for a nominal 0.9
-    at ``xi = -0.3`` with 50 maxima), not a theorem.
+    (``python -m benchmarks coverage --quick --only synthetic``,
+    ``order_stat(plug-in a)``: 0.74 for a nominal 0.9 at ``xi = -0.3`` with 50
+    maxima; ``benchmarks/results/coverage_synthetic.log``), not a theorem.
 
     Examples
     --------
@@ -372,7 +374,7 @@ def percentile_bootstrap_bound(x, confidence=0.99, n_resamples=1000, random_stat
     resample contains the sample maximum with probability about ``1 - 1/e``, so the
     resampled endpoints cluster near it. Measured coverage of the nominal 99% bound
     with 50 maxima is 0.90, 0.82 and 0.04 at ``xi = -0.3, -0.7, -1.5`` (200
-    resamples, 50 repetitions; ``benchmarks/results/coverage_quick.log``). Nothing
+    resamples, 50 repetitions; ``benchmarks/results/coverage_synthetic.log``). Nothing
     is proved about this bound. Resamples whose fit fails (zero spread) or is
     Gumbel count as ``+inf``.
     """

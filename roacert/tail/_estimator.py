@@ -57,11 +57,11 @@ class GEVTailEstimator(DensityMixin, BaseEstimator):
         Goodness-of-fit statistic: Anderson-Darling, Cramer-von Mises or
         Kolmogorov-Smirnov, calibrated by a parametric bootstrap. Anderson-Darling
         is the default because it was the most powerful measured: at n = 100 and
-        the 5% level (``python benchmarks/coverage.py --quick --only gof --reps
-        120``) mean power over five alternatives (two-population mixture, rare
+        the 5% level (``python -m benchmarks coverage --quick --only gof
+        --reps 120``) mean power over five alternatives (two-population mixture, rare
         higher basin, dithered basins, Frechet ``xi = 0.2``, Weibull ``xi = -1.3``)
         was 0.75 (AD), 0.72 (CvM), 0.68 (KS), with size 0.01-0.09 for all three
-        under GEV and Gumbel data (``benchmarks/results/coverage_gof_reps120.log``).
+        under GEV and Gumbel data (``benchmarks/results/coverage_gof.log``).
     gof_level : float, default=0.05
         ``gof_passed_`` is ``gof_pvalue_ >= gof_level``.
     n_gof_bootstrap : int, default=199

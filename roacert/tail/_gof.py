@@ -3,7 +3,7 @@
 The classical Kolmogorov-Smirnov, Cramer-von Mises and Anderson-Darling p-values
 assume the law is known. With fitted parameters plugged in they are far too large
 (measured size 0-0.02 at the 5% level and power 0.00 against a two-population
-mixture, ``benchmarks/coverage.py --only gof``, column ``KS plug-in``), so this module
+mixture, ``python -m benchmarks coverage --only gof``, column ``KS plug-in``), so this module
 never uses them: the null distribution of each statistic is simulated by drawing
 samples from the fitted GEV and *refitting each one* with the same estimator.
 """
@@ -110,7 +110,7 @@ def gof_pvalue(x, fit=None, statistic="cvm", n_boot=199, random_state=None):
     is assumed: that the parametric bootstrap (simulate from the fit, refit, recompute)
     approximates the statistic's null law at the true parameters, which holds
     asymptotically for regular models and was measured to give size 0.01-0.09 at
-    the 5% level under GEV and Gumbel data (``python benchmarks/coverage.py --quick
+    the 5% level under GEV and Gumbel data (``python -m benchmarks coverage --quick
     --only gof --reps 120``). The restriction ``xi`` in
     ``[-1, 0]`` is part of the model being tested.
 
