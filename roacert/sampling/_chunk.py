@@ -10,10 +10,12 @@ __all__ = ["Chunk"]
 class Chunk:
     """Bookkeeping of one independent batched run of chains.
 
-    Holds what every phase of :meth:`LangevinSampler._sample_chunk
-    <roacert.sampling.LangevinSampler>` reads and updates: the chunk's generator
-    and noise, the region's scales, each chain's best value and state, the largest
-    value seen anywhere and where, the first verified counterexample, and counts.
+    Holds what every phase of ``LangevinSampler._sample_chunk`` reads and updates:
+    the chunk's generator and noise, the region's scales, each chain's best value
+    and state, the largest value seen anywhere and where, the first verified
+    counterexample, and counts. ``noise`` (a
+    :class:`~roacert.sampling._noise.GaussianNoise`) is set by the sampler after
+    the starts are drawn: its seed is the generator's next draw.
 
     Parameters
     ----------

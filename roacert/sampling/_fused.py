@@ -22,7 +22,7 @@ sphere and ``[u, Z1, Z2, xi]`` otherwise. One step is:
 The retracted state ``s u`` is never formed: the sampler records ``u`` and ``s`` and
 scales the best states once at the end of the phase.
 
-The general loop of :meth:`LangevinSampler._sample_chunk` and
+The general loop of :meth:`LangevinSampler._langevin_phase` and
 :func:`linear_quadratic_langevin` implement the same update rule; the tests
 compare their trajectories on the same noise.
 """
@@ -81,7 +81,7 @@ def linear_quadratic_langevin(region, y, n_steps, *, radius, step_size, temperat
     n_steps : int
         Langevin steps; the temperature decreases linearly to zero over them.
     radius, step_size, temperature, dof, gscale, grad_clip : float
-        As in :meth:`LangevinSampler._sample_chunk`.
+        As in :meth:`LangevinSampler._langevin_phase`.
     record : callable
         ``record(q, u, s) -> bool``, called after every step with the monitored
         values, the raw points and the retraction's scales (the retracted states
