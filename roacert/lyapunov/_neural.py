@@ -8,7 +8,7 @@ import numpy as np
 import torch
 from sklearn.base import BaseEstimator
 from sklearn.utils import check_random_state
-from sklearn.utils._param_validation import Interval, StrOptions
+from sklearn.utils._param_validation import HasMethods, Interval, StrOptions
 
 from roacert.systems._autograd import jacobian_rows
 
@@ -54,11 +54,47 @@ class NeuralLyapunov(BaseEstimator, torch.nn.Module):
         :class:`torch.nn.Linear`, ``R`` standard normal over ``sqrt(dim)``.
     dtype : torch.dtype, default=torch.float64
         Precision of the weights; evaluate ``V`` on states of this dtype.
+    n_rounds : int, default=3
+        Training rounds of :meth:`fit`, each followed by a certification.
+    n_iter : int, default=800
+        Adam iterations per round.
+    lr : float, default=3e-3
+        Adam learning rate.
+    alpha : float or "auto", default="auto"
+        Scale of ``W = tanh(alpha V)``; ``"auto"`` is 2 over the 90% quantile of
+        the simulated cost to go of the converging training states.
+    margin : float, default=0.1
+        The decrease term asks ``Vdot <= -margin |x|^2`` inside the target level.
+    loss_weights : tuple of 3 floats, default=(1.0, 0.1, 0.1)
+        Weights of the fit, Zubov and decrease terms.
+    n_samples : int, default=4000
+        Simulated (labelled) training states, uniform in the domain.
+    n_collocation : int, default=2000
+        Fresh unlabelled states per iteration (Zubov and decrease terms).
+    t_end, dt : float, default=30.0, 0.02
+        Horizon and RK4 step of the simulations.
+    certifier : ROACertifier or None, default=None
+        Certifier of each round (cloned, seeded from ``random_state``); None uses
+        ``ROACertifier(sampler=LangevinSampler(n_chains=256),
+        search=BisectionSearch(rtol=0.02), confirm=False, confidence=0.99)``.
+    device : str or torch.device, default="cpu"
+        Where :meth:`fit` trains (the network is moved there).
+    verbose : int, default=0
+        One progress line per round when positive.
 
     Attributes
     ----------
     phi : torch.nn.Sequential
     R : torch.nn.Parameter of shape (r_rows, dim)
+    history_ : pandas.DataFrame
+        After :meth:`fit`: one row per round (``round``, ``loss`` and its terms,
+        ``rho_target``, ``certified_rho``, ``certified_share``, ``time_s``...).
+    domain_ : ndarray of shape (2, dim)
+        Lower and upper corners of the training box.
+    alpha_ : float
+        The ``alpha`` used.
+    best_round_ : int
+        The round whose weights were kept (largest certified share).
 
     See Also
     --------
@@ -72,8 +108,8 @@ class NeuralLyapunov(BaseEstimator, torch.nn.Module):
     :func:`sklearn.base.clone` and ``set_params`` rebuild it from the parameters
     (the same weights for an integer ``random_state``; trained weights are not
     copied: use :func:`copy.deepcopy` or ``state_dict`` for those). Training
-    (a ``fit``) is not provided yet: train the weights with any torch optimiser,
-    then certify the result.
+    (:meth:`fit`) is a heuristic that makes a *candidate*; only a certifier run
+    on the trained ``V`` proves anything about it.
 
     References
     ----------
@@ -99,11 +135,27 @@ class NeuralLyapunov(BaseEstimator, torch.nn.Module):
         "norm": [StrOptions({"l2", "l1"})],
         "random_state": ["random_state"],
         "dtype": [torch.dtype],
+        "n_rounds": [Interval(Integral, 1, None, closed="left")],
+        "n_iter": [Interval(Integral, 0, None, closed="left")],
+        "lr": [Interval(Real, 0, None, closed="neither")],
+        "alpha": [Interval(Real, 0, None, closed="neither"), StrOptions({"auto"})],
+        "margin": [Interval(Real, 0, None, closed="left")],
+        "loss_weights": ["array-like"],
+        "n_samples": [Interval(Integral, 1, None, closed="left")],
+        "n_collocation": [Interval(Integral, 0, None, closed="left")],
+        "t_end": [Interval(Real, 0, None, closed="neither")],
+        "dt": [Interval(Real, 0, None, closed="neither")],
+        "certifier": [HasMethods(["fit", "get_params"]), None],
+        "device": [str, torch.device],
+        "verbose": [Interval(Integral, 0, None, closed="left"), "boolean"],
     }
 
     def __init__(self, *, dim, hidden_sizes=(32, 32), n_outputs=1, activation="tanh",
                  eps=0.01, r_rows=None, norm="l2", random_state=None,
-                 dtype=torch.float64):
+                 dtype=torch.float64, n_rounds=3, n_iter=800, lr=3e-3, alpha="auto",
+                 margin=0.1, loss_weights=(1.0, 0.1, 0.1), n_samples=4000,
+                 n_collocation=2000, t_end=30.0, dt=0.02, certifier=None, device="cpu",
+                 verbose=0):
         torch.nn.Module.__init__(self)
         self.dim = dim
         self.hidden_sizes = hidden_sizes
@@ -114,6 +166,19 @@ class NeuralLyapunov(BaseEstimator, torch.nn.Module):
         self.norm = norm
         self.random_state = random_state
         self.dtype = dtype
+        self.n_rounds = n_rounds
+        self.n_iter = n_iter
+        self.lr = lr
+        self.alpha = alpha
+        self.margin = margin
+        self.loss_weights = loss_weights
+        self.n_samples = n_samples
+        self.n_collocation = n_collocation
+        self.t_end = t_end
+        self.dt = dt
+        self.certifier = certifier
+        self.device = device
+        self.verbose = verbose
         self._build()
 
     def _build(self):
@@ -149,6 +214,78 @@ class NeuralLyapunov(BaseEstimator, torch.nn.Module):
         """
         super().set_params(**params)
         self._build()
+        return self
+
+    def fit(self, system, domain=None):
+        """Train the weights so that a certified sublevel set approaches the ROA.
+
+        Each round runs ``n_iter`` Adam steps on three terms: the squared error
+        of ``W = tanh(alpha V)`` to ``tanh(alpha J)`` on simulated states (``J``
+        the cost to go ``int |x(t)|^2 dt`` by RK4, 1 for states that do not
+        converge), the residual of Zubov's equation
+        ``grad W . f = -alpha |x|^2 (1 - W^2)`` on fresh collocation states, and
+        the violation of ``Vdot <= -margin |x|^2`` inside the target level (the
+        largest level below every non-converging state). Then the round's
+        ``certifier`` certifies ``V``; the counterexamples of its rejected
+        levels (with a cloud of states around each) and the states with
+        ``Vdot >= 0`` inside the target level are simulated and added to the
+        training states. The weights of the round with the largest certified
+        share of the simulated ROA are kept.
+
+        Training is a heuristic and proves nothing. Certify the result with
+        :class:`~roacert.ROACertifier` (see :doc:`/certificate`): its
+        counterexamples are exact, its certified level holds at its confidence.
+
+        Parameters
+        ----------
+        system : callable with int attribute ``dim``
+        domain : array-like of shape (2, dim) or None, default=None
+            Lower and upper corners of the box of training states. None: a box
+            from simulation (states uniform in ``[-1, 1]^dim``; while the
+            converging ones reach within 10% of the box's edge the box is doubled,
+            at most 6 times; the domain is their bounding box grown by 25%).
+
+        Returns
+        -------
+        self : NeuralLyapunov
+        """
+        import pandas as pd
+
+        from roacert import BisectionSearch, LangevinSampler, ROACertifier
+        from roacert.lyapunov._training import train_rounds
+        from roacert.lyapunov._zubov import default_domain
+
+        self._validate_params()
+        if int(system.dim) != int(self.dim):
+            raise ValueError(f"system.dim = {system.dim} but the candidate has dim = "
+                             f"{self.dim}")
+        weights = tuple(float(w) for w in self.loss_weights)
+        if len(weights) != 3:
+            raise ValueError(f"loss_weights needs 3 values, got {self.loss_weights!r}")
+        rng = check_random_state(self.random_state)
+        rng.randint(np.iinfo(np.int32).max)  # the seed of the initial weights
+        gen = torch.Generator().manual_seed(int(rng.randint(np.iinfo(np.int32).max)))
+        sim = dict(t_end=float(self.t_end), dt=float(self.dt))
+        if domain is None:
+            low, high = default_domain(system, gen, dtype=self.dtype, **sim)
+        else:
+            low, high = (torch.as_tensor(np.asarray(d, dtype=np.float64), dtype=self.dtype)
+                         for d in np.asarray(domain, dtype=np.float64))
+        self.domain_ = np.stack([low.numpy(), high.numpy()])
+        sim["scale"] = float((high - low).abs().max()) / 2.0
+        certifier = self.certifier
+        if certifier is None:
+            certifier = ROACertifier(sampler=LangevinSampler(n_chains=256),
+                                     search=BisectionSearch(rtol=0.02), confirm=False,
+                                     confidence=0.99)
+        self.to(self.device)
+        history, self.best_round_ = train_rounds(
+            self, system, low=low.to(self.device), high=high.to(self.device),
+            n_samples=int(self.n_samples), n_collocation=int(self.n_collocation),
+            n_rounds=int(self.n_rounds), n_iter=int(self.n_iter), lr=float(self.lr),
+            alpha=self.alpha, margin=float(self.margin), weights=weights, sim=sim,
+            certifier=certifier, generator=gen, verbose=self.verbose)
+        self.history_ = pd.DataFrame(history)
         return self
 
     def gram_matrix(self):
