@@ -34,6 +34,8 @@ __all__ = [
     "separable_cubic_case",
     "pencil_max",
     "load_vdp_reference",
+    "van_der_pol_roa_area",
+    "simulated_roa_area_2d",
 ]
 
 
@@ -226,3 +228,84 @@ def load_vdp_reference():
     """
     text = resources.files("roacert").joinpath("data/vdp_reference.json").read_text()
     return json.loads(text)
+
+
+def van_der_pol_roa_area(mu=1.0, n_points=100_000):
+    """Area of the exact region of attraction of the reversed Van der Pol oscillator.
+
+    The boundary is the unstable limit cycle of ``x1' = -x2``,
+    ``x2' = x1 + mu (x1^2 - 1) x2``. Integrating it backwards in time (the
+    classical oscillator, whose cycle attracts; DOP853 at ``rtol = atol = 1e-12``)
+    settles onto the cycle, one period of which is sampled at ``n_points`` equal
+    time steps; the area of that polygon is the shoelace formula
+    (:meth:`VanDerPol.roa_area <roacert.systems.VanDerPol.roa_area>`).
+
+    Parameters
+    ----------
+    mu : float, default=1.0
+    n_points : int, default=100000
+
+    Returns
+    -------
+    area : float
+    error : float
+        Difference from the polygon of ``n_points // 2`` vertices: the shoelace
+        error shrinks as ``n_points^-2``, so this bounds it generously.
+
+    Examples
+    --------
+    >>> from roacert.ground_truth import van_der_pol_roa_area
+    >>> area, error = van_der_pol_roa_area(1.0)
+    >>> round(area, 4), error < 1e-6
+    (13.7222, True)
+    """
+    from roacert.systems import VanDerPol
+
+    system = VanDerPol(mu=mu)
+    area = system.roa_area(int(n_points))
+    return area, abs(area - system.roa_area(int(n_points) // 2))
+
+
+def simulated_roa_area_2d(system, low, high, n_grid=400, t_end=60.0, dt=0.02):
+    """Area of the region of attraction inside a box, by simulation on a grid.
+
+    Each cell centre of an ``n_grid x n_grid`` grid is simulated with RK4; it is
+    in the region when it ends within ``1e-3`` of the box's half-width of the
+    origin.
+
+    Parameters
+    ----------
+    system : callable with ``dim = 2``
+    low, high : array-like of shape (2,)
+        Corners of the box.
+    n_grid : int, default=400
+    t_end, dt : float, default=60.0, 0.02
+
+    Returns
+    -------
+    area : float
+    error : float
+        Half the area of the cells with a neighbour of the other label: the
+        error of the count of a boundary that crosses those cells.
+    inside : ndarray of shape (n_grid, n_grid), bool
+        Labels, ``inside[i, j]`` for ``x2 = y[i]``, ``x1 = x[j]`` (cell centres).
+    """
+    import torch
+
+    from roacert.lyapunov._zubov import simulate_cost
+
+    low, high = np.asarray(low, dtype=float), np.asarray(high, dtype=float)
+    n = int(n_grid)
+    h = (high - low) / n
+    xs, ys = (low[k] + h[k] * (np.arange(n) + 0.5) for k in range(2))
+    X = torch.as_tensor(np.stack(np.meshgrid(xs, ys), -1).reshape(-1, 2))
+    conv, _ = simulate_cost(system, X, t_end=t_end, dt=dt,
+                            scale=float(np.max(high - low)) / 2.0)
+    inside = conv.numpy().reshape(n, n)
+    edge = np.zeros_like(inside)
+    edge[:, 1:] |= inside[:, 1:] != inside[:, :-1]
+    edge[:, :-1] |= inside[:, 1:] != inside[:, :-1]
+    edge[1:] |= inside[1:] != inside[:-1]
+    edge[:-1] |= inside[1:] != inside[:-1]
+    cell = float(h[0] * h[1])
+    return float(inside.sum() * cell), 0.5 * float(edge.sum() * cell), inside

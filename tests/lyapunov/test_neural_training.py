@@ -1,0 +1,59 @@
+"""NeuralLyapunov.fit: a trained candidate, reproducible, that certifies a large set."""
+
+import numpy as np
+import pytest
+import torch
+
+from roacert import BisectionSearch, LangevinSampler, ROACertifier
+from roacert.lyapunov import NeuralLyapunov
+from roacert.systems import VanDerPol
+
+DOMAIN = [[-2.5, -3.3], [2.5, 3.3]]
+
+
+def _tiny(seed=0):
+    cert = ROACertifier(sampler=LangevinSampler(n_chains=32, n_steps=30, n_polish_steps=50),
+                        search=BisectionSearch(rtol=0.2, max_iter=4), confirm=False)
+    return NeuralLyapunov(dim=2, hidden_sizes=(8,), n_rounds=1, n_iter=20, n_samples=300,
+                          n_collocation=100, t_end=10.0, dt=0.05, certifier=cert,
+                          random_state=seed)
+
+
+def test_fit_gives_a_positive_definite_candidate_with_history():
+    V = _tiny().fit(VanDerPol(1.0), DOMAIN)
+    assert list(V.history_["round"]) == [0]
+    for col in ("loss", "certified_rho", "certified_share", "time_s"):
+        assert np.isfinite(V.history_[col]).all()
+    np.testing.assert_array_equal(V.domain_, np.asarray(DOMAIN))
+    gen = torch.Generator().manual_seed(0)
+    x = 3.0 * torch.randn(500, 2, generator=gen, dtype=torch.float64)
+    with torch.no_grad():
+        assert float(V(torch.zeros(1, 2, dtype=torch.float64))) == 0.0
+        assert bool((V(x) > 0).all())
+    assert np.all(np.linalg.eigvalsh(V.hessian_at_origin()) > 0)
+
+
+def test_fit_is_reproducible_under_a_fixed_random_state():
+    a, b = _tiny(3).fit(VanDerPol(1.0), DOMAIN), _tiny(3).fit(VanDerPol(1.0), DOMAIN)
+    for pa, pb in zip(a.parameters(), b.parameters(), strict=True):
+        assert torch.equal(pa, pb)
+    assert a.history_["certified_rho"].tolist() == b.history_["certified_rho"].tolist()
+
+
+def test_fit_checks_the_dimension():
+    with pytest.raises(ValueError, match="dim"):
+        NeuralLyapunov(dim=3).fit(VanDerPol(1.0))
+
+
+@pytest.mark.slow
+def test_trained_candidate_certifies_most_of_the_true_roa():
+    system = VanDerPol(1.0)
+    V = NeuralLyapunov(dim=2, random_state=0).fit(system)
+    cert = ROACertifier(confidence=0.99, random_state=0).fit(system, V)
+    xs, ys = np.linspace(-2.6, 2.6, 400), np.linspace(-3.3, 3.3, 400)
+    grid = torch.as_tensor(np.stack(np.meshgrid(xs, ys), -1).reshape(-1, 2))
+    with torch.no_grad():
+        inside = (V(grid) <= cert.certified_rho_).numpy()
+    area = inside.sum() * (xs[1] - xs[0]) * (ys[1] - ys[0])
+    assert area / system.roa_area() > 0.9
+    assert system.in_roa(grid.numpy()[inside]).all()
