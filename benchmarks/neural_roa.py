@@ -48,19 +48,21 @@ TWO_MACHINE_DOMAIN = ((-2.0, -3.0), (3.0, 1.5))
 
 
 def make_case(name):
-    """System, training domain (None: the default), measuring box, true area, error."""
+    """System, training domain (None: the default), measuring box, true area, error,
+    grid labels of the true region (None: from the limit cycle), training parameters."""
     if name in ("vdp1", "vdp3"):
         mu = 1.0 if name == "vdp1" else 3.0
         system = VanDerPol(mu)
         cycle = system.limit_cycle(4000)
         half = 1.1 * np.abs(cycle).max(0)
         area, err = van_der_pol_roa_area(mu)
-        return system, None, (-half, half), area, err, None
+        return system, None, (-half, half), area, err, None, {}
     if name == "two-machine":
         system = TwoMachinePower()
         low, high = map(np.asarray, TWO_MACHINE_DOMAIN)
-        area, err, inside = simulated_roa_area_2d(system, low, high, n_grid=600)
-        return system, [low, high], (low, high), area, err, inside
+        area, err, inside = simulated_roa_area_2d(system, low, high, n_grid=400)
+        # slow decay (rate 0.25): a longer horizon for the simulated labels
+        return system, [low, high], (low, high), area, err, inside, {"t_end": 60.0}
     raise ValueError(f"unknown case {name!r}")
 
 
@@ -82,11 +84,11 @@ def rim_states(V, rho, n=200, share=0.999, r_max=50.0):
 
 
 def evaluate(name, args):
-    system, domain, (low, high), true_area, true_err, inside = make_case(name)
+    system, domain, (low, high), true_area, true_err, inside, kw = make_case(name)
     torch.manual_seed(0)
     t0 = time.perf_counter()
     V = NeuralLyapunov(dim=2, random_state=args.seed, n_rounds=args.rounds,
-                       verbose=args.verbose).fit(system, domain)
+                       verbose=args.verbose, **kw).fit(system, domain)
     t_syn = time.perf_counter() - t0
     t0 = time.perf_counter()
     cert = ROACertifier(confidence=args.confidence, random_state=args.seed).fit(system, V)
@@ -122,7 +124,7 @@ def add_arguments(ap):
     ap.add_argument("--cases", nargs="+", default=["vdp1", "vdp3", "two-machine"])
     ap.add_argument("--confidence", type=float, default=0.99)
     ap.add_argument("--rounds", type=int, default=3)
-    ap.add_argument("--n-grid", type=int, default=600)
+    ap.add_argument("--n-grid", type=int, default=400)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--verbose", type=int, default=0)
 

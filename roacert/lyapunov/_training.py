@@ -20,7 +20,8 @@ __all__ = ["train_rounds"]
 
 # states drawn around each counterexample, and their spread (share of the domain width)
 _CLOUD, _CLOUD_SPREAD = 16, 0.02
-# random states screened for Vdot >= 0 inside the target level after each round
+# random states screened for Vdot >= 0 inside the target level after each round (at
+# most; 5 per training state below that)
 _N_SCREEN = 20000
 
 
@@ -49,7 +50,7 @@ def train_rounds(V, system, *, low, high, n_samples, n_collocation, n_rounds, n_
         alpha = 2.0 / float(torch.quantile(cost[conv], 0.9))
     w = torch.where(conv, torch.tanh(alpha * cost), torch.ones_like(cost))
     V.alpha_ = float(alpha)
-    test = sample_box(low, high, _N_SCREEN, generator, dtype)
+    test = sample_box(low, high, min(_N_SCREEN, 5 * int(n_samples)), generator, dtype)
     test_conv, _ = simulate_cost(system, test, **sim)
     history, best = [], (-1.0, None, None)
     opt = torch.optim.Adam(V.parameters(), lr=lr)

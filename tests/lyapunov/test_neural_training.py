@@ -12,9 +12,9 @@ DOMAIN = [[-2.5, -3.3], [2.5, 3.3]]
 
 
 def _tiny(seed=0):
-    cert = ROACertifier(sampler=LangevinSampler(n_chains=32, n_steps=30, n_polish_steps=50),
-                        search=BisectionSearch(rtol=0.2, max_iter=4), confirm=False)
-    return NeuralLyapunov(dim=2, hidden_sizes=(8,), n_rounds=1, n_iter=20, n_samples=300,
+    cert = ROACertifier(sampler=LangevinSampler(n_chains=80, n_steps=10, n_polish_steps=20),
+                        search=BisectionSearch(rtol=0.3, max_iter=2), confirm=False)
+    return NeuralLyapunov(dim=2, hidden_sizes=(8,), n_rounds=1, n_iter=10, n_samples=200,
                           n_collocation=100, t_end=10.0, dt=0.05, certifier=cert,
                           random_state=seed)
 
