@@ -69,4 +69,4 @@ plt.show()
 # The certified sets are sublevel sets ``{V <= rho}``: the neural candidate's
 # level sets follow the limit cycle, the quadratic's are ellipses. A state just
 # inside the neural set's rim can be simulated to check that it converges; the
-# benchmark ``benchmarks/neural_roa.py`` does this for 200 states per set.
+# benchmark ``python -m benchmarks neural_roa`` does this for 200 states per set.

@@ -7,7 +7,7 @@ values ``--quick`` uses where the command line leaves the default, and ``run(arg
 
 import importlib
 
-SUITES = ("tightness", "scalability", "coverage", "audit", "throughput")
+SUITES = ("tightness", "scalability", "coverage", "audit", "throughput", "neural_roa")
 
 
 def load(name):

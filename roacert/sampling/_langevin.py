@@ -176,10 +176,11 @@ class LangevinSampler(BaseEstimator):
     seed_spread : float, default=0.1
         Angle, in radians, of the random perturbation of a seeded start direction.
     dither : float or "auto", default="auto"
-        Size, relative to the region's radius, of the one random perturbation
-        (projected onto the region's tangent cone, then retracted) drawn around each
-        chain's best state after polishing; the chain's result is the monitored
-        value there. Polished chains end *on* local maxima, so their values are
+        Size, relative to the region's radius (or to the chain's distance to the
+        origin where that is smaller), of the one random perturbation (projected
+        onto the region's tangent cone, then retracted) drawn around each chain's
+        best state after polishing; the chain's result is the monitored value
+        there. Polished chains end *on* local maxima, so their values are
         atoms that no continuous tail law fits; the perturbation turns each into a
         continuous law whose right endpoint is still the local maximum (the
         perturbation can land on it) with the power-law tail ``eps^a``,
@@ -670,7 +671,13 @@ class LangevinSampler(BaseEstimator):
         z = torch.randn(chunk.n, region.dim, generator=chunk.generator, dtype=best_y.dtype,
                         device=best_y.device)
         z = region.project(z, v_b, n_b)
-        z = z * (dither * chunk.radius / np.sqrt(chunk.dof))
+        # the perturbation's size is dither times the chain's distance to the origin
+        # where that is below the region's radius: near the origin the monitored
+        # quantity varies with the direction on the scale of |y| (Vdot / V tends to
+        # a direction-dependent limit), so a perturbation of the region's size would
+        # move a chain that climbed towards the origin by a first-order amount
+        size = torch.clamp(torch.linalg.vector_norm(best_y, dim=1), max=chunk.radius)
+        z = z * (size * (dither / np.sqrt(chunk.dof)))[:, None]
         y_res = region.retract(best_y + z)
         q_d, _, _, _ = region.evaluate(y_res, need_grad=False)
         chunk.record(q_d, y_res)

@@ -23,7 +23,7 @@ Usage::
 
     python -m benchmarks neural_roa --quick     # vdp1 only, minutes
     python -m benchmarks neural_roa             # all cases
-    python benchmarks/neural_roa.py --cases vdp3
+    python -m benchmarks neural_roa --cases vdp3
 """
 
 import argparse
