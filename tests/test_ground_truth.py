@@ -45,6 +45,9 @@ def test_vdp_linearization_quadratic(vdp):
     assert len(above) and (above.status == "rejected").all()
 
 
+# a full fit on the autograd path: 45 s on two cores (the frozen-certificate test's
+# slow case covers the same candidate)
+@pytest.mark.slow
 def test_vdp_sos_degree6(vdp, vdp_reference):
     cand = next(c for c in vdp_reference["candidates"] if c["name"] == "sos_deg6")
     V = PolynomialLyapunov.from_terms(cand["V_terms"], dim=2)
