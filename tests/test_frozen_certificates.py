@@ -65,8 +65,9 @@ CASES = {
     "cubic_10": lambda: _cubic(10),
 }
 
-# the degree-6 candidate takes the autograd path: a minute on two cores
-SLOW = {"vdp_sos6"}
+# the degree-6 candidate takes the autograd path (a minute on two cores) and the linear
+# cases search 32 levels each (12 s): the default run keeps the two quick cases
+SLOW = {"vdp_sos6", "linear_10", "linear_100"}
 
 
 def _environment():
