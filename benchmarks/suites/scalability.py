@@ -143,7 +143,8 @@ def launch(family, pipeline, n, seed, budget):
            str(n), str(seed)]
     t0 = time.perf_counter()
     base = dict(family=family, pipeline=pipeline, N=n, seed=seed)
-    # A process session of its own, so that a timeout kills the task's children too (Drake).
+    # Its own process group (start_new_session), so that a timeout kills the
+    # task's children too (Drake).
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             start_new_session=True, env=child_env())
     try:
