@@ -7,7 +7,8 @@ values ``--quick`` uses where the command line leaves the default, and ``run(arg
 
 import importlib
 
-SUITES = ("tightness", "scalability", "coverage", "audit", "throughput", "neural_roa")
+SUITES = ("tightness", "scalability", "coverage", "audit", "throughput", "neural_roa",
+          "derivatives")
 
 
 def load(name):
