@@ -8,7 +8,7 @@ values ``--quick`` uses where the command line leaves the default, and ``run(arg
 import importlib
 
 SUITES = ("tightness", "scalability", "coverage", "audit", "throughput", "neural_roa",
-          "derivatives")
+          "derivatives", "plants")
 
 
 def load(name):
