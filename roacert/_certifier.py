@@ -88,7 +88,15 @@ class ROACertifier(BaseEstimator):
         there (sound, and monotone in ``rho`` so bisection is sound).
         ``"boundary"`` is the paper's formulation (``Vdot`` on ``{V = rho}``), kept
         for reproduction: it is neither a proof of decrease inside the set nor
-        monotone in ``rho``.
+        monotone in ``rho``. A discrete-time map (:func:`~roacert.systems.is_discrete`)
+        is certified in the ``"sublevel"`` formulation only, where the monitored
+        ratio is ``(V(F(x)) - V(x)) / V(x)``.
+    kappa : float, default=0.0
+        Margin of the decrease, ``>= 0``: a level is certified when the upper
+        bound of the supremum of the ratio plus ``kappa`` is negative, that is
+        ``Vdot < -kappa V`` on the set (exponential decrease at rate ``kappa``),
+        or ``V(F(x)) - V(x) < -kappa V(x)`` for a map. ``0`` asks for decrease
+        alone. See :doc:`/certificate`.
     confirm : bool, default=True
         Re-certify the level found by the search with fresh, independent chains
         and report that test: at most 3 candidate levels from the top, each at
@@ -167,8 +175,10 @@ class ROACertifier(BaseEstimator):
 
     Notes
     -----
-    Exact: a counterexample (``0 < V(x) <= rho`` and ``Vdot(x) >= 0``, rechecked
-    in float64) rejects a level, and the limit of ``Vdot / V`` at the origin
+    Exact: a counterexample (``0 < V(x) <= rho`` and ``Vdot(x) >= -kappa V(x)``,
+    for a map ``V(F(x)) - V(x) >= -kappa V(x)`` or a successor ``F(x)`` outside
+    the set, rechecked in float64) rejects a level, and the limit of the
+    monitored ratio (``Vdot / V``) at the origin
     (``core_rate``, from the linearization) is a lower bound of every level's
     supremum. Statistical: a certified level has an upper confidence bound of the
     supremum of the monitored quantity, from independent chain results, that is
@@ -195,6 +205,7 @@ class ROACertifier(BaseEstimator):
         "search": [HasMethods(["run", "get_params"]), None],
         "confidence": [Interval(Real, 0, 1, closed="neither"), None],
         "region": [StrOptions(set(REGION_KINDS))],
+        "kappa": [Interval(Real, 0, None, closed="left")],
         "confirm": ["boolean"],
         "warm_start": ["boolean"],
         "looks": [Interval(Integral, 1, None, closed="left"), StrOptions({"auto"})],
@@ -204,14 +215,16 @@ class ROACertifier(BaseEstimator):
     }
 
     def __init__(self, *, sampler=None, block_maxima=None, tail_estimator=None, search=None,
-                 confidence=None, region="sublevel", confirm=True, looks="auto",
-                 warm_start=False, max_time=None, random_state=None, verbose=0):
+                 confidence=None, region="sublevel", kappa=0.0, confirm=True,
+                 looks="auto", warm_start=False, max_time=None, random_state=None,
+                 verbose=0):
         self.sampler = sampler
         self.block_maxima = block_maxima
         self.tail_estimator = tail_estimator
         self.search = search
         self.confidence = confidence
         self.region = region
+        self.kappa = kappa
         self.confirm = confirm
         self.looks = looks
         self.warm_start = warm_start
@@ -283,7 +296,8 @@ class ROACertifier(BaseEstimator):
         """
         steps = self._build_steps()
         check_block_count(steps.sampler, steps.block_maxima, steps.tail_estimator)
-        problem = prepare_problem(system, V, steps.sampler, self.region)
+        problem = prepare_problem(system, V, steps.sampler, self.region,
+                                  kappa=float(self.kappa))
         if not self._certifiable(problem):
             warnings.warn(
                 "V's Hessian at the origin is not positive definite (or not available: "

@@ -158,9 +158,9 @@ class LevelTest:
             res = LevelResult(
                 status="rejected", upper_bound=np.nan, counterexample=x_core,
                 max_observed=region.monitored_at(x_core),
-                reason=(f"counterexample along the linearization's top direction: Vdot / V "
-                        f"tends to {region.core_rate:.6g} > 0 at the origin (every level "
-                        "fails)"),
+                reason=(f"counterexample along the linearization's top direction: "
+                        f"{region.label} tends to {region.core_rate:.6g} > 0 at the origin "
+                        "(every level fails)"),
                 evidence={"core_rate": region.core_rate}, **common)
             res.time_s = time.perf_counter() - t0
             return res, np.empty((0, region.dim))
@@ -234,8 +234,18 @@ def decide(sample, region, blocks, tail_proto, seed, confidence, common):
     if sample.counterexample is not None:
         return LevelResult(
             status="rejected", upper_bound=np.nan, counterexample=sample.counterexample,
-            reason="counterexample: a state with V <= rho and Vdot >= 0",
+            reason=f"counterexample: a state with V <= rho and {region.condition}",
             evidence=coverage_evidence(sample, region.manifold_dim), **common)
+    if region.discrete:
+        x_out = region.escape_counterexample(
+            np.vstack([sample.states, np.asarray(sample.argmax_state).reshape(1, -1)]))
+        if x_out is not None:
+            return LevelResult(
+                status="rejected", upper_bound=np.nan, counterexample=x_out,
+                reason=("counterexample: a state x of the set whose successor F(x) "
+                        "leaves it (the ray to F(x) crosses V = rho before F(x)), so the "
+                        "set is not invariant"),
+                evidence=coverage_evidence(sample, region.manifold_dim), **common)
     maxima = blocks.transform(sample.values)
     tail = clone(tail_proto).set_params(random_state=seed, confidence=confidence)
     tail.fit(maxima, dimension=region.manifold_dim)
@@ -295,9 +305,10 @@ def _verdict(report, stats, bound, max_observed, region, confidence):
             f"sampler observed ({max_observed:.6g}): the tail model does not hold here")
     if bound >= 0 and stats["core_floor"]:
         return "inconclusive", (
-            f"the limit of Vdot / V at the origin, {bound:.4g}, is not negative: the "
-            "linearization does not prove a negative decay ratio near the origin (a "
-            "marginal linear part), so no level has a negative bound")
+            f"the limit of {region.label} at the origin, {bound:.4g}, is not negative: the "
+            "linearization does not prove a negative decay ratio near the origin ("
+            + ("kappa is at least the linearization's decay rate" if region.kappa
+               else "a marginal linear part") + "), so no level has a negative bound")
     if bound >= 0:
         return "inconclusive", (
             f"upper bound {bound:.4g} is not negative (no counterexample seen)")

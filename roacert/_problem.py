@@ -31,8 +31,10 @@ from roacert.systems._checks import (
     EQUILIBRIUM_ATOL,
     _definite_with_margin,
     check_hurwitz,
+    check_schur,
     jacobian_at_origin,
     lyapunov_proves_hurwitz,
+    lyapunov_proves_schur,
 )
 from roacert.systems._discrete import is_discrete
 from roacert.tail._bounds import MIN_BLOCK_MAXIMA
@@ -117,13 +119,6 @@ def check_problem(system, V, dtype, device):
             f"system must have a positive int attribute `dim`, got {dim!r}"
         )
     dim = int(dim)
-    if is_discrete(system):
-        raise SystemShapeError(
-            f"{type(system).__name__} is a discrete-time map x_(k+1) = F(x_k); "
-            "ROACertifier certifies continuous-time systems dx/dt = f(x), whose decrease "
-            "condition is Vdot < 0, and would read F as a vector field. Certify the "
-            "vector field itself (an ODESystem before discretize)."
-        )
     zero = torch.zeros(1, dim, dtype=dtype, device=device)
     probe = torch.full((3, dim), 0.1, dtype=dtype, device=device)
     probe[1] *= -1.0
@@ -154,6 +149,11 @@ def check_problem(system, V, dtype, device):
                 "input, e.g. x.to(weight.dtype), or return out.to(x.dtype))")
     f0 = f0.detach().double().cpu().numpy().ravel()
     if not np.all(np.isfinite(f0)) or np.max(np.abs(f0)) > EQUILIBRIUM_ATOL:
+        if is_discrete(system):
+            raise NotAnEquilibriumError(
+                f"F(0) = {np.array2string(f0, precision=3)} is not zero: the origin must "
+                "be a fixed point of the map. Shift the state so that the fixed point is "
+                "at the origin.")
         raise NotAnEquilibriumError(
             f"f(0) = {np.array2string(f0, precision=3)} is not zero: the origin must be an"
             " equilibrium. Shift the state so that the equilibrium is at the origin."
@@ -197,10 +197,12 @@ class Linearization:
     transform : ndarray of shape (dim, dim) or None
         The whitening of the chains' coordinates (None: not preconditioned).
     core : tuple (rate, direction, scale) or None
-        Where ``H`` is positive definite: the limit of ``Vdot / V`` at the origin
-        along the linearization's top direction (a lower bound of the supremum on
-        every sublevel set), that direction, and the largest such limit in
-        absolute value.
+        Where ``H`` is positive definite: the limit of the monitored ratio at the
+        origin along the linearization's top direction (a lower bound of the
+        supremum on every sublevel set; ``kappa`` included), that direction, and
+        the largest such limit in absolute value. The ratio is ``Vdot / V`` for a
+        vector field (pencil ``(A^T P + P A, P)``) and ``(V(F(x)) - V(x)) / V(x)``
+        for a map (pencil ``(A^T P A - P, P)``), with ``P = H / 2``.
     directions : ndarray of shape (n_directions, dim) or None
         The linearization's stationary directions, the sampler's seed rays (None
         when the sampler does not ask for them).
@@ -213,18 +215,22 @@ class Linearization:
     directions: np.ndarray | None
 
     @classmethod
-    def at_origin(cls, V, dim, A, *, device, precondition=True, seeded=False):
+    def at_origin(cls, V, dim, A, *, device, precondition=True, seeded=False,
+                  discrete=False, kappa=0.0):
         """Hessian, stability check, whitening, core limit and seed directions.
 
-        Raises the error of :func:`~roacert.systems.check_hurwitz` when the
-        linearization is not asymptotically stable (nothing to certify).
+        Raises the error of :func:`~roacert.systems.check_hurwitz` (a map:
+        :func:`~roacert.systems.check_schur`) when the linearization is not
+        asymptotically stable (nothing to certify).
         """
         H = _hessian_at_origin(V, dim, device=device)
         # an unstable or marginal linearization leaves nothing to certify; V's
         # Hessian usually proves stability by Lyapunov's inequality at a sixth of
         # the cost of the eigenvalues (seconds at N in the thousands)
-        if H is None or not lyapunov_proves_hurwitz(A, 0.5 * H):
-            check_hurwitz(A)
+        proves, check = ((lyapunov_proves_schur, check_schur) if discrete
+                         else (lyapunov_proves_hurwitz, check_hurwitz))
+        if H is None or not proves(A, 0.5 * H):
+            check(A)
         transform = preconditioner(V, dim, hessian=H) if precondition else None
         # the linearization's stationary directions (start rays) and, where V's
         # Hessian is positive definite, the limit of Vdot / V at the origin along the
@@ -233,18 +239,21 @@ class Linearization:
         core, directions = None, None
         if H is not None and np.all(np.isfinite(H)) and _definite_with_margin(
                 0.5 * (H + H.T), 0.0):
-            values, vecs = linearization_directions(A, H, transform, return_values=True)
-            core = ((float(values[0]), vecs[0], float(np.max(np.abs(values))))
+            values, vecs = linearization_directions(A, H, transform, return_values=True,
+                                                    discrete=discrete)
+            core = ((float(values[0]) + kappa if kappa else float(values[0]), vecs[0],
+                     max(float(np.max(np.abs(values))), kappa))
                     if np.all(np.isfinite(values)) else None)
             directions = vecs if seeded else None
         elif seeded:
-            directions = linearization_directions(A, H, transform)
+            directions = linearization_directions(A, H, transform, discrete=discrete)
         return cls(A=A, H=H, transform=transform, core=core, directions=directions)
 
-    def geometry(self, system, V, kind, *, dtype, device):
+    def geometry(self, system, V, kind, *, dtype, device, kappa=0.0):
         """The level-independent :class:`Region` (at level 1) of this linearization."""
         return Region(system, V, 1.0, kind=kind, transform=self.transform, dtype=dtype,
-                      device=device, directions=self.directions, core=self.core)
+                      device=device, directions=self.directions, core=self.core,
+                      kappa=kappa)
 
 
 @dataclass(frozen=True, eq=False)
@@ -256,7 +265,7 @@ class Problem:
     geometry: Region
 
 
-def prepare_problem(system, V, sampler, kind):
+def prepare_problem(system, V, sampler, kind, kappa=0.0):
     """Check ``system`` and ``V`` and build the geometry every level copies.
 
     The geometry is a :class:`Region` (whitening, seed rays, the whitened forms
@@ -269,6 +278,8 @@ def prepare_problem(system, V, sampler, kind):
     sampler : the sampler step (its ``dtype``, ``device``, ``precondition`` and
         ``linearization_starts``, where it has them)
     kind : {"sublevel", "boundary"}
+    kappa : float, default=0.0
+        The margin of the decrease condition (:class:`~roacert.ROACertifier`).
 
     Returns
     -------
@@ -280,10 +291,12 @@ def prepare_problem(system, V, sampler, kind):
     except (RuntimeError, AssertionError, TypeError) as exc:
         raise ValueError(
             f"sampler device={device!r} cannot be used on this machine: {exc}") from None
+    discrete = is_discrete(system)  # Region refuses region="boundary" for a map
     dim, A = check_problem(system, V, dtype, device)
     linearization = Linearization.at_origin(
         V, dim, A, device=device, precondition=getattr(sampler, "precondition", True),
-        seeded=bool(getattr(sampler, "linearization_starts", 0)))
+        seeded=bool(getattr(sampler, "linearization_starts", 0)), discrete=discrete,
+        kappa=kappa)
     return Problem(dim=dim, linearization=linearization,
                    geometry=linearization.geometry(system, V, kind, dtype=dtype,
-                                                   device=device))
+                                                   device=device, kappa=kappa))

@@ -83,6 +83,8 @@ def _build_certifier(args, base=None, rho_low=None, rho_high=None):
         params["max_time"] = args.max_time
     if args.looks is not None:
         params["looks"] = args.looks
+    if getattr(args, "kappa", None) is not None:
+        params["kappa"] = args.kappa
     if args.warm_start:
         params["warm_start"] = True
     if "max_time" in params and "max_time" not in cert.get_params():
@@ -380,6 +382,10 @@ def _common(p, *, out_help):
     p.add_argument("--looks", type=_looks, default=None,
                    help='sequential looks per level: an int >= 1 or "auto" (default: the '
                         "spec certifier's, else auto: 2 from 50 dimensions)")
+    p.add_argument("--kappa", type=float, default=None,
+                   help="margin of the decrease, >= 0: certify Vdot < -kappa V (a map: "
+                        "V(F(x)) - V(x) < -kappa V(x)) (default: the spec certifier's, "
+                        "else 0)")
     p.add_argument("--warm-start", action="store_true", dest="warm_start",
                    help="start part of each search level's chains from the previous "
                         "level's states (ROACertifier(warm_start=True))")
@@ -432,6 +438,9 @@ def build_parser():
 def _validate(args):
     if getattr(args, "confidence", None) is not None and not 0 < args.confidence < 1:
         raise CLIError(f"--confidence must lie in (0, 1), got {args.confidence}")
+    if getattr(args, "kappa", None) is not None and not (math.isfinite(args.kappa)
+                                                          and args.kappa >= 0):
+        raise CLIError(f"--kappa must be a finite number >= 0, got {args.kappa}")
     if getattr(args, "max_time", None) is not None and not args.max_time > 0:
         raise CLIError(f"--max-time must be positive, got {args.max_time}")
     if getattr(args, "chains", None) is not None and args.chains < 80:

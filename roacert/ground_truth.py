@@ -12,6 +12,12 @@ Rotated separable cubic systems with ``V = |x|^2``
     ``{V = rho}`` is ``2 max_i(b_i rho^2 - a_i rho)`` (at a coordinate vertex of the
     rotated frame), the supremum of ``Vdot / V`` on ``{0 < V <= rho}`` is
     ``2 max_i(b_i rho - a_i)``, and the exact largest level is ``min_i a_i / b_i``.
+
+Discrete-time maps
+    Linear maps with quadratic candidates (:func:`discrete_linear_quadratic_case`,
+    :func:`map_pencil_max`) and radially scaled normal maps
+    (:func:`scaled_normal_map_case`); their answers are derived in
+    :mod:`roacert._ground_truth_maps`.
 """
 
 from __future__ import annotations
@@ -24,6 +30,13 @@ import numpy as np
 import scipy.linalg
 from sklearn.utils import check_random_state
 
+from roacert._ground_truth_maps import (
+    ScaledNormalMap,
+    ScaledNormalMapCase,
+    discrete_linear_quadratic_case,
+    map_pencil_max,
+    scaled_normal_map_case,
+)
 from roacert.lyapunov import QuadraticLyapunov
 from roacert.systems import LinearSystem, SeparableCubic
 
@@ -36,6 +49,11 @@ __all__ = [
     "load_vdp_reference",
     "van_der_pol_roa_area",
     "simulated_roa_area_2d",
+    "map_pencil_max",
+    "discrete_linear_quadratic_case",
+    "ScaledNormalMap",
+    "ScaledNormalMapCase",
+    "scaled_normal_map_case",
 ]
 
 

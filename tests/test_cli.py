@@ -48,6 +48,8 @@ def _spec(tmp_path, text, name="spec.py"):
     ["demo", "--chains", "8"],
     ["demo", "--looks", "0"],
     ["demo", "--looks", "two"],
+    ["demo", "--kappa", "-0.1"],
+    ["demo", "--kappa", "nan"],
 ])
 def test_usage_errors_exit_2(argv, capsys):
     assert cli.main(argv) == 2
@@ -143,6 +145,15 @@ def test_looks_and_warm_start_options_reach_the_certifier():
     args.looks, args.warm_start = None, False
     cert = cli._build_certifier(args)
     assert cert.looks == "auto" and cert.warm_start is False
+
+
+def test_kappa_option_reaches_the_certifier_and_only_when_given():
+    from roacert import ROACertifier
+
+    args = cli.build_parser().parse_args(["demo", "--kappa", "0.25"])
+    assert cli._build_certifier(args).kappa == 0.25
+    args = cli.build_parser().parse_args(["demo"])
+    assert cli._build_certifier(args, ROACertifier(kappa=0.5)).kappa == 0.5
 
 
 SPEC_KEEPS_CERTIFIER = """

@@ -2,7 +2,9 @@
 
 Whatever the working dtype and evaluation path of a region, a state is reported as
 a counterexample only after these re-checks by automatic differentiation of the
-user's ``f`` and ``V`` in float64 (:func:`~roacert.lyapunov.lie_derivative`).
+user's ``f`` (or map ``F``) and ``V`` in float64
+(:func:`~roacert._region._decrease.decrease`, which for a vector field is
+:func:`~roacert.lyapunov.lie_derivative`).
 """
 
 from __future__ import annotations
@@ -12,29 +14,38 @@ import math
 import numpy as np
 import torch
 
+from roacert._region._decrease import decrease
 from roacert._region._dtype import float_tensor
 from roacert.exceptions import RoacertError
-from roacert.lyapunov import lie_derivative
 
-__all__ = ["CORE_RATE_RTOL", "core_counterexample", "monitored_at", "verify_counterexample"]
+__all__ = ["CORE_RATE_RTOL", "core_counterexample", "escape_counterexample", "monitored_at",
+           "verify_counterexample"]
 
 # core_rate is "positive" for a refutation only above this share of the largest
 # magnitude of the pencil's eigenvalues (rounding of the eigensolver is ~1e-15 dim)
 CORE_RATE_RTOL = 1e-8
 
 
+def _numerator(region, xs):
+    """``(V, D + kappa V)`` at float64 states ``xs`` of shape (1, dim), as floats."""
+    v, num, _, _ = decrease(region.system, region.V, xs.detach(), discrete=region.discrete,
+                            kappa=region.kappa)
+    return float(v[0]), float(num[0])
+
+
 def verify_counterexample(region, y):
     """The state of whitened point ``y`` if it is a counterexample in float64, else None.
 
-    Checks ``V(x) <= rho``, ``V(x) > 0`` and ``Vdot(x) >= 0``; the point is shrunk by a
-    relative 1e-12, then 1e-9, if it lies a rounding error outside the level set.
+    Checks ``V(x) <= rho``, ``V(x) > 0`` and that the decrease fails:
+    ``Vdot(x) + kappa V(x) >= 0`` (map: ``V(F(x)) - V(x) + kappa V(x) >= 0``); the
+    point is shrunk by a relative 1e-12, then 1e-9, if it lies a rounding error
+    outside the level set.
     """
     T64 = region.T.to(dtype=torch.float64)
     x = (y.detach().to(dtype=torch.float64) @ T64.T).reshape(1, -1)
     for shrink in (1.0, 1.0 - 1e-12, 1.0 - 1e-9):
         xs = x * shrink
-        v, vdot = lie_derivative(region.system, region.V, xs.detach())
-        v, vdot = float(v[0].detach()), float(vdot[0].detach())
+        v, vdot = _numerator(region, xs)
         if 0 < v <= region.rho and vdot >= 0 and math.isfinite(vdot):
             return xs[0].detach().cpu().numpy()
     return None
@@ -44,8 +55,7 @@ def monitored_at(region, x):
     """The monitored quantity of ``region`` at one state ``x`` (original coordinates), float64."""
     xs = torch.as_tensor(np.asarray(x, dtype=float), dtype=torch.float64,
                          device=region.device).reshape(1, -1)
-    v, vdot = lie_derivative(region.system, region.V, xs)
-    v, vdot = float(v[0].detach()), float(vdot[0].detach())
+    v, vdot = _numerator(region, xs)
     return vdot / v if region.kind == "sublevel" else vdot
 
 
@@ -72,3 +82,76 @@ def core_counterexample(region, max_halvings=30):
             if x is not None and monitored_at(region, x) >= 0.5 * region.core_rate:
                 return x
     return None
+
+
+def escape_counterexample(region, states):
+    """A state of the searched set whose successor ``F(x)`` leaves it, in float64, or None.
+
+    For a map the certified set is the star-shaped component ``S`` of
+    ``{V <= rho}`` (each ray up to its first crossing of ``V = rho``, as
+    :meth:`~roacert.ROACertifier.predict` computes it), and its invariance needs
+    ``F(S)`` inside ``S`` (:doc:`/certificate`). A state ``x`` of ``S`` (``0 < V(x) <=
+    rho`` and ``|x|`` not beyond its ray's crossing) is returned when a point ``z`` of
+    the segment from 0 to ``F(x)``, before ``F(x)``, has ``V(z) >= rho`` in float64:
+    then ``F(x)`` lies outside ``S``. Only maps with a candidate that is not a
+    quadratic form are checked (a quadratic ``V`` has ellipsoids for sublevel
+    sets, which are star-shaped, and ``F(S)`` then lies in ``S`` whenever the
+    decrease holds).
+
+    Parameters
+    ----------
+    region : Region
+    states : array-like of shape (m, dim)
+        States in original coordinates (e.g. the chains' best states).
+
+    Returns
+    -------
+    x : ndarray of shape (dim,) or None
+    """
+    if not region.discrete or region._evaluation.quadratic:
+        return None
+    ref = region.reference()
+    X = torch.as_tensor(np.asarray(states, dtype=float), dtype=torch.float64,
+                        device=region.device).reshape(-1, region.dim)
+    with torch.no_grad():
+        v = ref.V(X)
+        X = X[(v > 0) & (v <= ref.rho)]
+        if X.shape[0] == 0:
+            return None
+        FX = ref.system(X)
+    inside = _within_first_crossing(ref, X)
+    if not bool(torch.any(inside)):
+        return None
+    X, FX = X[inside], FX[inside]
+    yf = ref.to_y(FX)
+    r = torch.linalg.vector_norm(yf, dim=1)
+    keep = torch.nonzero(r > 0)[:, 0]
+    if keep.numel() == 0:
+        return None
+    u = yf[keep] / r[keep, None]
+    s = ref.radial_crossing(u)
+    for i in torch.nonzero(r[keep] > s * (1.0 + 1e-9))[:, 0].tolist():
+        # a concrete point before F(x) on its ray with V >= rho (the crossing's
+        # bracket is relative 1e-13): exact evidence that F(x) is not in S
+        for eps in (1e-13, 1e-12, 1e-11, 1e-10, 1e-9):
+            t = float(s[i]) * (1.0 + eps)
+            if t >= float(r[keep[i]]):
+                break
+            with torch.no_grad():
+                vz = float(ref.V(ref.to_x(u[i:i + 1] * t))[0])
+            if vz >= ref.rho:
+                return X[keep[i]].cpu().numpy()
+    return None
+
+
+def _within_first_crossing(region, X):
+    """Which states ``X`` lie on their ray no farther than its first ``V = rho``."""
+    y = region.to_y(X)
+    r = torch.linalg.vector_norm(y, dim=1)
+    out = r == 0
+    nz = torch.nonzero(~out)[:, 0]
+    if nz.numel():
+        s = region.radial_crossing(y[nz] / r[nz, None])
+        # the crossing's bracket ends below the crossing by a relative 1e-13
+        out[nz] = r[nz] <= s * (1.0 + 1e-12)
+    return out

@@ -23,10 +23,10 @@ from __future__ import annotations
 import numpy as np
 import torch
 
+from roacert._region._decrease import decrease, decrease_form
 from roacert._region._dtype import float_tensor
 from roacert._region._linearization import is_sphere_form
 from roacert.exceptions import NonFiniteValueError
-from roacert.lyapunov import lie_derivative
 
 __all__ = ["AutogradEvaluation", "LinearQuadraticEvaluation", "QuadraticEvaluation",
            "check_finite", "select_evaluation"]
@@ -41,7 +41,8 @@ def _hook(obj, name):
     return None if out is None else np.asarray(out, dtype=float)
 
 
-def select_evaluation(system, V, T, structure, identity, dtype, device):
+def select_evaluation(system, V, T, structure, identity, dtype, device, discrete=False,
+                      kappa=0.0):
     """The cheapest exact evaluation path for ``system`` and ``V`` whitened by ``T``.
 
     Parameters
@@ -56,6 +57,10 @@ def select_evaluation(system, V, T, structure, identity, dtype, device):
         Whether ``T`` is the identity (its products are then skipped).
     dtype : torch.dtype
     device : torch.device
+    discrete : bool, default=False
+        ``system`` is a map ``F``: the numerator is ``V(F(x)) - V(x)``.
+    kappa : float, default=0.0
+        Margin: the numerator gains ``kappa V``.
 
     Returns
     -------
@@ -74,8 +79,7 @@ def select_evaluation(system, V, T, structure, identity, dtype, device):
     if M is not None and M.shape == (dim, dim):
         # q = (y Wy y) / (y Py y): one GEMM gives value, gradient and normal;
         # whitened (Py = I): q = (y Wy y) / |y|^2 and the GEMM is with Wy alone
-        G = M.T @ P
-        Wy = T.T @ (G + G.T) @ T  # G + G^T = M^T P + P M, the form of Vdot
+        Wy = T.T @ decrease_form(M, P, discrete, kappa) @ T
         Wy = 0.5 * (Wy + Wy.T)
         sphere = is_sphere_form(Py)
         PW = float_tensor(Wy if sphere else np.hstack([Py, Wy]), dtype, device)
@@ -98,6 +102,12 @@ def check_finite(region, y, q, v, vdot, grad=None):
         bad = int(torch.nonzero(~ok)[0, 0])
         xb = region.to_x(y[bad]).cpu().numpy()
         what = "gradient of " if bool(torch.isfinite(q[bad])) else ""
+        if getattr(region, "discrete", False):
+            raise NonFiniteValueError(
+                f"The {what}V or V(F(x)) is not finite at x = "
+                f"{np.array2string(xb, precision=4)} (V = {float(v[bad]):.4g}, "
+                f"V(F(x)) - V(x) = {float(vdot[bad]):.4g}); check that F and V are finite "
+                "on the level set and that V > 0 away from the origin.")
         raise NonFiniteValueError(
             f"The {what}V or its Lie derivative is not finite at x = "
             f"{np.array2string(xb, precision=4)} (V = {float(v[bad]):.4g}, Vdot = "
@@ -108,6 +118,10 @@ def check_finite(region, y, q, v, vdot, grad=None):
 
 class AutogradEvaluation:
     """Automatic differentiation of the user's ``f`` and ``V`` (any candidate).
+
+    ``Vdot`` stands for the monitored numerator of
+    :func:`~roacert._region._decrease.decrease` here and below: the Lie derivative,
+    or ``V(F(x)) - V(x)`` for a map, plus ``kappa V``.
 
     Differentiates in the original coordinates and only ``Vdot``: the ratio's
     gradient is ``(grad Vdot - q grad V) / V`` with the ``grad V`` that the Lie
@@ -132,14 +146,11 @@ class AutogradEvaluation:
         y = y.detach()
         x = region.to_x(y) if x is None else x
         n = y.shape[0]
-        with torch.enable_grad():
-            xg = x.detach().requires_grad_(True)
-            v, vdot, grad_v = lie_derivative(region.system, region.V, xg,
-                                             create_graph=need_grad, return_grad=True)
-            grad = normal = None
-            if need_grad:
-                (g_vdot,) = torch.autograd.grad(vdot.sum(), xg)
-        v, vdot, grad_v = v.detach(), vdot.detach(), grad_v.detach()
+        xg = x.detach().requires_grad_(True)
+        v, vdot, grad_v, g_vdot = decrease(region.system, region.V, xg,
+                                           discrete=region.discrete, kappa=region.kappa,
+                                           need_grad=need_grad)
+        grad = normal = None
         sublevel = region.kind == "sublevel"
         q = vdot / v if sublevel else vdot
         if need_grad:
@@ -253,14 +264,11 @@ class QuadraticEvaluation(_QuadraticForm):
             fx = region.system(xg)
             if not isinstance(fx, torch.Tensor) or fx.shape != x.shape:
                 # the reference path raises the descriptive SystemShapeError
-                lie_derivative(region.system, region.V, x)
-            vdot = 2.0 * (xP * fx.detach()).sum(dim=1)
+                decrease(region.system, region.V, x, discrete=region.discrete)
+            vdot, gvd = self.numerator(region, xg, fx, xP, v, need_grad)
             q = vdot / v if region.kind == "sublevel" else vdot
             grad = normal = None
             if need_grad:
-                (jtp,) = torch.autograd.grad(fx, xg, grad_outputs=2.0 * xP)
-                fP = fx.detach() if self.P is None else fx.detach() @ self.P
-                gvd = 2.0 * fP + jtp
                 gq = (gvd - (2.0 * q)[:, None] * xP) / v[:, None] if region.kind == "sublevel" \
                     else gvd
                 if region._identity:
@@ -272,6 +280,34 @@ class QuadraticEvaluation(_QuadraticForm):
                     min=torch.finfo(region.dtype).tiny)
         check_finite(region, y, q, v, vdot, grad)
         return q, grad, v, normal
+
+    def numerator(self, region, xg, fx, xP, v, need_grad):
+        """The monitored numerator and its gradient (None without ``need_grad``).
+
+        Vector field: ``Vdot = 2 xP . f`` with gradient ``2 P f + J^T (2 P x)``. Map:
+        ``V(F(x)) - V(x) = F P F^T - V`` with gradient ``J^T (2 P F) - 2 P x``. The
+        margin adds ``kappa V`` and ``2 kappa P x``. One vector-Jacobian product
+        through ``f`` (or ``F``) either way.
+        """
+        fd = fx.detach()
+        gvd = None
+        if region.discrete:
+            FP = fd if self.P is None else fd @ self.P
+            vdot = (fd * FP).sum(dim=1) - v
+            if need_grad:
+                (jtp,) = torch.autograd.grad(fx, xg, grad_outputs=2.0 * FP)
+                gvd = jtp - 2.0 * xP
+        else:
+            vdot = 2.0 * (xP * fd).sum(dim=1)
+            if need_grad:
+                (jtp,) = torch.autograd.grad(fx, xg, grad_outputs=2.0 * xP)
+                fP = fd if self.P is None else fd @ self.P
+                gvd = 2.0 * fP + jtp
+        if region.kappa:
+            vdot = vdot + region.kappa * v
+            if need_grad:
+                gvd = gvd + (2.0 * region.kappa) * xP
+        return vdot, gvd
 
     def retract_evaluate(self, region, y, need_grad):
         """Fused retraction and evaluation.

@@ -15,10 +15,12 @@ import numpy as np
 import torch
 
 from roacert._region import _counterexample
+from roacert._region._decrease import condition_label, decrease_label
 from roacert._region._dtype import float_tensor, resolve_dtype
 from roacert._region._evaluation import select_evaluation
 from roacert._region._linearization import _hessian_at_origin, linearization_directions
 from roacert.exceptions import NotPositiveDefiniteError, UnboundedLevelSetError
+from roacert.systems._discrete import is_discrete
 
 __all__ = ["ON_BOUNDARY", "REGION_KINDS", "STRUCTURES", "Region"]
 
@@ -80,6 +82,9 @@ class Region:
         largest magnitude of those values (``|rate|`` when left out), the unit of
         "positive beyond rounding" in :meth:`core_counterexample`. Only the
         ``"sublevel"`` kind uses it: its supremum is at least ``rate``.
+    kappa : float, default=0.0
+        Margin: the monitored quantity is ``q + kappa`` (``Vdot + kappa V`` on the
+        ``"boundary"`` kind). ``core`` is given with it already added.
 
     Attributes
     ----------
@@ -91,11 +96,15 @@ class Region:
         ``y Wy`` alone.
     core_rate : float or None
         The ``rate`` of ``core`` on the ``"sublevel"`` kind, else None.
+    discrete : bool
+        Whether ``system`` is a map ``F`` (:func:`~roacert.systems.is_discrete`):
+        the monitored ratio is then ``(V(F(x)) - V(x)) / V(x)`` (+ ``kappa``).
+        Only the ``"sublevel"`` kind accepts a map.
     """
 
     def __init__(self, system, V, rho, kind="sublevel", transform=None,
                  dtype=torch.float64, device="cpu", structure="auto", directions=None,
-                 core=None):
+                 core=None, kappa=0.0):
         if kind not in REGION_KINDS:
             raise ValueError(f"region must be one of {REGION_KINDS}, got {kind!r}")
         if structure not in STRUCTURES:
@@ -106,6 +115,16 @@ class Region:
         self.rho = rho
         self.kind = kind
         self.dim = int(system.dim)
+        self.discrete = is_discrete(system)
+        if self.discrete and kind != "sublevel":
+            raise ValueError(
+                f"region={kind!r} does not apply to a discrete-time map: invariance of "
+                "{V <= rho} under F needs V(F(x)) <= rho inside the set, not on its "
+                "boundary only; use region='sublevel'.")
+        kappa = float(kappa)
+        if not (math.isfinite(kappa) and kappa >= 0):
+            raise ValueError(f"kappa must be a finite float >= 0, got {kappa!r}")
+        self.kappa = kappa
         self.dtype = resolve_dtype(dtype)
         self.device = torch.device(device)
         self.structure = structure
@@ -134,7 +153,8 @@ class Region:
         self._T_inv = None
         # the evaluation path, chosen once: the closed forms when the hooks allow them
         self._evaluation = select_evaluation(system, V, T, structure, self._identity,
-                                             self.dtype, self.device)
+                                             self.dtype, self.device,
+                                             discrete=self.discrete, kappa=kappa)
 
     def at_level(self, rho):
         """The same region at level ``rho``.
@@ -169,7 +189,7 @@ class Region:
             self._reference = Region(self.system, self.V, self.rho, kind=self.kind,
                                      transform=self._T_np, dtype=torch.float64,
                                      device=self.device, structure="none",
-                                     directions=self._directions)
+                                     directions=self._directions, kappa=self.kappa)
         return self._reference
 
     def seed_directions(self):
@@ -187,7 +207,7 @@ class Region:
             self._directions = linearization_directions(
                 jacobian_at_origin(self.system, device=self.device),
                 _hessian_at_origin(self.V, self.dim, device=self.device),
-                self._T_np)
+                self._T_np, discrete=self.discrete)
         D = float_tensor(self._directions, self.dtype, self.device)
         return torch.cat([D, -D])
 
@@ -512,11 +532,39 @@ class Region:
         """
         return _counterexample.monitored_at(self, x)
 
+    def escape_counterexample(self, states):
+        """A state of the set whose successor under the map leaves it (float64), or None.
+
+        See :func:`~roacert._region._counterexample.escape_counterexample`: always
+        None for a vector field or a quadratic candidate.
+
+        Parameters
+        ----------
+        states : array-like of shape (m, dim)
+            States in original coordinates.
+
+        Returns
+        -------
+        x : ndarray of shape (dim,) or None
+        """
+        return _counterexample.escape_counterexample(self, states)
+
+    @property
+    def label(self):
+        """The monitored ratio in words (``"Vdot / V"``, ``"(V(F(x)) - V(x)) / V"``, ...)."""
+        return decrease_label(self.discrete, self.kappa)
+
+    @property
+    def condition(self):
+        """The decrease condition a counterexample meets, in words (``"Vdot >= 0"``, ...)."""
+        return condition_label(self.discrete, self.kappa)
+
     def verify_counterexample(self, y):
         """Exact float64 re-check of a candidate counterexample.
 
-        Returns the state (numpy) if ``V(x) <= rho``, ``V(x) > 0`` and
-        ``Vdot(x) >= 0`` hold in float64, else None. The point is shrunk by a
+        Returns the state (numpy) if ``V(x) <= rho``, ``V(x) > 0`` and the
+        decrease fails (:attr:`condition`: ``Vdot(x) >= 0`` for a vector field
+        without margin) in float64, else None. The point is shrunk by a
         relative 1e-12 first if it lies a rounding error outside the level set.
         """
         return _counterexample.verify_counterexample(self, y)

@@ -12,6 +12,8 @@ import numpy as np
 import scipy.linalg
 import torch
 
+from roacert._region._decrease import decrease_form
+
 __all__ = ["SPHERE_TOL", "is_sphere_form", "linearization_directions", "preconditioner"]
 
 # On the linear-quadratic path, whitening by the quadratic form makes V = |y|^2 up to
@@ -101,7 +103,8 @@ def preconditioner(V, dim, hessian="compute", device="cpu"):
     return np.ascontiguousarray(np.tril(inv).T)
 
 
-def linearization_directions(A, H=None, transform=None, return_values=False):
+def linearization_directions(A, H=None, transform=None, return_values=False,
+                             discrete=False):
     """Stationary directions of the linearised decay ratio, in whitened coordinates.
 
     Near the origin ``Vdot / V`` is the ratio of quadratic forms
@@ -125,6 +128,10 @@ def linearization_directions(A, H=None, transform=None, return_values=False):
         directions. With ``H`` the true Hessian (positive definite), the largest
         is the limit of ``Vdot / V`` at the origin along its direction, so the
         supremum of ``Vdot / V`` over any ``{0 < V <= rho}`` is at least that.
+    discrete : bool, default=False
+        ``A`` is the Jacobian of a map ``F``: the ratio is the decrease ratio
+        ``(V(F(x)) - V(x)) / V(x)``, whose limit along ``x`` at the origin is
+        ``x^T (A^T P A - P) x / x^T P x``, and the pencil is ``(A^T P A - P, P)``.
 
     Returns
     -------
@@ -137,8 +144,7 @@ def linearization_directions(A, H=None, transform=None, return_values=False):
     dim = A.shape[0]
     T = np.eye(dim) if transform is None else np.asarray(transform, dtype=float)
     P = np.eye(dim) if H is None else 0.5 * (np.asarray(H, dtype=float) + np.asarray(H).T) / 2
-    G = A.T @ P
-    W = T.T @ (G + G.T) @ T  # G + G^T = A^T P + P A
+    W = T.T @ decrease_form(A, P, discrete) @ T
     B = T.T @ P @ T
     W = 0.5 * (W + W.T)
     B = 0.5 * (B + B.T)

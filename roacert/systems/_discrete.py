@@ -65,8 +65,9 @@ class DiscreteSystem:
 
     Notes
     -----
-    :class:`~roacert.ROACertifier` certifies vector fields; a discrete-time
-    system is not yet accepted by it.
+    :class:`~roacert.ROACertifier` certifies a map by the decrease ratio
+    ``(V(F(x)) - V(x)) / V(x)`` on the sublevel set; :doc:`/certificate` says
+    what that proves.
 
     Examples
     --------
