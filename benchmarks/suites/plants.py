@@ -2,9 +2,10 @@
 
 Each plant of :mod:`roacert.systems` (inverted pendulum, path tracking, 2-D
 quadrotor, cart-pole, two-machine power system, 3-D quadrotor) is closed by the
-saturated LQR law of its linearization (``plant.closed_loop()``, continuous time,
-and with ``--dt`` the discrete-time loop of one explicit step where the certifier
-accepts maps), and certified by ``ROACertifier(random_state=seed)`` with the
+saturated LQR law of its linearization: in continuous time (``plant.closed_loop()``,
+``CT``) and as the discrete-time loop of one explicit Euler step of ``--dt`` with the
+input held over it, under the discrete LQR of that step (``plant.closed_loop(dt=dt)``,
+``DT``); each is certified by ``ROACertifier(random_state=seed)`` with the
 quadratic candidate of the closed loop's linearization
 (``QuadraticLyapunov.from_linearization``).
 
@@ -28,6 +29,7 @@ Usage::
     python -m benchmarks plants                 # every plant, seed 0
     python -m benchmarks plants --quick         # pendulum and two-machine, fewer checks
     python -m benchmarks plants --plants pendulum --seeds 0 1 2 3 4 5 6 7 8 9
+    python -m benchmarks plants --times DT --dt 0.01
 """
 
 import math
@@ -38,6 +40,7 @@ import numpy as np
 from benchmarks._metrics import emit
 
 QUICK = dict(plants=["pendulum", "power"], n_simulate=400, n_starts=16, n_box=4000)
+TIMES = ("CT", "DT")
 
 # name -> (constructor, box half-widths or (low, high)); the boxes are ours where
 # the literature names none
@@ -57,6 +60,8 @@ PLANTS = {
 def add_arguments(ap):
     ap.add_argument("--plants", nargs="+", default=list(PLANTS), choices=list(PLANTS))
     ap.add_argument("--seeds", type=int, nargs="+", default=[0])
+    ap.add_argument("--times", nargs="+", default=list(TIMES), choices=TIMES)
+    ap.add_argument("--dt", type=float, default=0.01, help="step of the DT loops")
     ap.add_argument("--n-simulate", type=int, default=2000)
     ap.add_argument("--n-starts", type=int, default=64)
     ap.add_argument("--n-box", type=int, default=20000,
@@ -73,12 +78,19 @@ def wilson(k, n, z=1.96):
     return max(0.0, centre - half), min(1.0, centre + half)
 
 
-def build(name):
+def build(name, dt=None):
+    """The plant's saturated LQR loop (a map of one Euler step when ``dt`` is given)."""
     import roacert.systems as systems
 
     cls_name, (low, high) = PLANTS[name]
     plant = getattr(systems, cls_name)()
-    return plant.closed_loop(), np.asarray(low, float), np.asarray(high, float)
+    if dt is None:
+        loop = plant.closed_loop()
+    elif hasattr(plant, "lqr_gain"):
+        loop = plant.closed_loop(dt=dt)
+    else:  # a system without input: its own Euler step
+        loop = systems.discretize(plant, dt, method="euler")
+    return loop, np.asarray(low, float), np.asarray(high, float)
 
 
 def run(args):
@@ -89,8 +101,8 @@ def run(args):
     print(f"{'system':<9} {'dim':>3} {'time':<4} {'seed':>4} {'level':>10} {'fit s':>6} "
           f"{'simulated':>11} {'rim':>11} {'multistart max':>14} {'check':>6} "
           f"{'share of ROA (95% CI)':>24} {'stopped':<}")
-    for name in args.plants:
-        system, low, high = build(name)
+    for name, time_kind in ((n, t) for n in args.plants for t in args.times):
+        system, low, high = build(name, None if time_kind == "CT" else args.dt)
         V = QuadraticLyapunov.from_linearization(system)
         rng = np.random.default_rng(0)
         box = low + (high - low) * rng.random((args.n_box, system.dim))
@@ -107,14 +119,14 @@ def run(args):
             false_claims = int(np.sum(inside & ~converged))
             share = f"{k / max(n, 1):.4f} ({lo:.4f}-{hi:.4f})"
             check = "pass" if rep.passed and not false_claims else "FAIL"
-            print(f"{name:<9} {system.dim:>3} {'CT':<4} {seed:>4} "
+            print(f"{name:<9} {system.dim:>3} {time_kind:<4} {seed:>4} "
                   f"{cert.certified_rho_:>10.4g} {fit_s:>6.1f} "
                   f"{rep.n_converged:>5}/{rep.n_simulated:<5} "
                   f"{rep.n_rim_converged:>5}/{rep.n_rim:<5} {rep.multistart_max:>14.5g} "
                   f"{check:>6} {share:>24} {cert.stopped_reason_}", flush=True)
             if false_claims:
                 print(f"      {false_claims} certified box states did not converge")
-            tag = f"{name} CT seed={seed}"
+            tag = f"{name} {time_kind} seed={seed}"
             emit(f"{tag} certified level", cert.certified_rho_)
             emit(f"{tag} fit time", fit_s, "s")
             emit(f"{tag} share of ROA in box", k / max(n, 1))
