@@ -27,6 +27,7 @@ from roacert._problem import check_block_count, device_of, dtype_of, prepare_pro
 from roacert._region import REGION_KINDS, Region
 from roacert._result import STATUSES, LevelResult
 from roacert._search_run import SearchRun
+from roacert._threads import fit_threads
 from roacert.sampling import LangevinSampler
 from roacert.search import BisectionSearch
 from roacert.tail import BlockMaxima, GEVTailEstimator
@@ -275,6 +276,10 @@ class ROACertifier(BaseEstimator):
         return steps
 
     # ------------------------------------------------------------------ hooks of fit
+    def _sampler_step(self):
+        """The sampler step as given (its default when None), for the thread rule."""
+        return self._STEP_DEFAULTS["sampler"]() if self.sampler is None else self.sampler
+
     def _prepare(self, system, V):
         """``(steps, problem)``: the validated steps and the checked problem.
 
@@ -323,10 +328,11 @@ class ROACertifier(BaseEstimator):
         rho = float(rho)
         if not np.isfinite(rho) or rho <= 0:
             raise ValueError(f"rho must be a positive finite level, got {rho!r}")
-        steps, problem = self._prepare(system, V)
-        rs = self.random_state if random_state is None else random_state
-        seed = check_random_state(rs).randint(np.iinfo(np.int32).max)
-        return self._level_test(steps, problem)(rho, seed, "single")[0]
+        with fit_threads(getattr(system, "dim", None), self._sampler_step()):
+            steps, problem = self._prepare(system, V)
+            rs = self.random_state if random_state is None else random_state
+            seed = check_random_state(rs).randint(np.iinfo(np.int32).max)
+            return self._level_test(steps, problem)(rho, seed, "single")[0]
 
     # ------------------------------------------------------------------ search
     def fit(self, system, V):
@@ -343,48 +349,49 @@ class ROACertifier(BaseEstimator):
         -------
         self : ROACertifier
         """
-        t_start = time.perf_counter()
-        # a fit that fails must not leave a previous fit's level attached to the new
-        # problem: the fitted state is rebuilt from nothing
-        self._clear_fit()
-        steps, problem = self._prepare(system, V)
-        self.results_ = []
-        self.sampler_, self.block_maxima_, self.tail_estimator_, self.search_ = steps
-        self.n_features_in_ = problem.dim
-        self._V = V
-        self._identity = _identities(system, V)
-        self.confirmed_ = False
-        self.stopped_reason_ = "converged"
-        if not self._certifiable(problem):  # warned in _prepare: nothing to search
-            self.stopped_reason_ = (
-                "not searched: V's Hessian at the origin is not positive definite (or "
-                "not available), so nothing covers the core {V < 1e-6 rho} and no level "
-                "can be certified; certify_level still looks for counterexamples")
-            self.history_ = pd.DataFrame()
-            self.fit_time_ = time.perf_counter() - t_start
-            self.certified_rho_, self.certificate_ = 0.0, None
+        with fit_threads(getattr(system, "dim", None), self._sampler_step()):
+            t_start = time.perf_counter()
+            # a fit that fails must not leave a previous fit's level attached to the new
+            # problem: the fitted state is rebuilt from nothing
+            self._clear_fit()
+            steps, problem = self._prepare(system, V)
+            self.results_ = []
+            self.sampler_, self.block_maxima_, self.tail_estimator_, self.search_ = steps
+            self.n_features_in_ = problem.dim
+            self._V = V
+            self._identity = _identities(system, V)
+            self.confirmed_ = False
+            self.stopped_reason_ = "converged"
+            if not self._certifiable(problem):  # warned in _prepare: nothing to search
+                self.stopped_reason_ = (
+                    "not searched: V's Hessian at the origin is not positive definite (or "
+                    "not available), so nothing covers the core {V < 1e-6 rho} and no level "
+                    "can be certified; certify_level still looks for counterexamples")
+                self.history_ = pd.DataFrame()
+                self.fit_time_ = time.perf_counter() - t_start
+                self.certified_rho_, self.certificate_ = 0.0, None
+                return self
+            run = SearchRun(self._level_test(steps, problem), self.search_, self.results_,
+                            random_state=self.random_state, warm_start=self.warm_start,
+                            max_time=self.max_time, t_start=t_start, verbose=self.verbose)
+            try:
+                rho, certificate = run.run_search()
+                if self.confirm and rho > 0 and not run.out_of_time:
+                    rho, certificate = run.run_confirmation(rho)
+            finally:
+                # also on KeyboardInterrupt or an error: keep every level finished so far
+                self.stopped_reason_, self.confirmed_ = run.stopped_reason, run.confirmed
+                self.history_ = pd.DataFrame([r.to_record() for r in self.results_])
+                self.fit_time_ = time.perf_counter() - t_start
+            self.certified_rho_ = float(rho)
+            self.certificate_ = certificate
+            failed = [r for r in self.results_ if r.evidence.get("error")]
+            if failed and rho <= 0:
+                warnings.warn(
+                    f"No level was certified, and {len(failed)} of {len(self.results_)} levels "
+                    f"could not be evaluated; the first: rho = {failed[0].rho:.6g}: "
+                    f"{failed[0].reason}", RuntimeWarning, stacklevel=2)
             return self
-        run = SearchRun(self._level_test(steps, problem), self.search_, self.results_,
-                        random_state=self.random_state, warm_start=self.warm_start,
-                        max_time=self.max_time, t_start=t_start, verbose=self.verbose)
-        try:
-            rho, certificate = run.run_search()
-            if self.confirm and rho > 0 and not run.out_of_time:
-                rho, certificate = run.run_confirmation(rho)
-        finally:
-            # also on KeyboardInterrupt or an error: keep every level finished so far
-            self.stopped_reason_, self.confirmed_ = run.stopped_reason, run.confirmed
-            self.history_ = pd.DataFrame([r.to_record() for r in self.results_])
-            self.fit_time_ = time.perf_counter() - t_start
-        self.certified_rho_ = float(rho)
-        self.certificate_ = certificate
-        failed = [r for r in self.results_ if r.evidence.get("error")]
-        if failed and rho <= 0:
-            warnings.warn(
-                f"No level was certified, and {len(failed)} of {len(self.results_)} levels "
-                f"could not be evaluated; the first: rho = {failed[0].rho:.6g}: "
-                f"{failed[0].reason}", RuntimeWarning, stacklevel=2)
-        return self
 
     def _clear_fit(self):
         """Drop every fitted attribute (those ending in ``_``) and the fitted problem."""

@@ -47,7 +47,11 @@ Prints, in one run on one machine, the parts named by ``--parts`` (default: all)
    path against the structured one (:mod:`benchmarks.suites._autograd_cost`), the
    Lyapunov solve against scipy's (:mod:`benchmarks.suites._lyapunov`) and warm
    starts between search levels off against on (:mod:`benchmarks.suites._warm_start`).
-   These run on the CPU whatever ``--device``.
+   These run on the CPU whatever ``--device``;
+10. ``load``, ``threads``: the 2-D fit of the README quiet and next to a CPU burner,
+    with roacert's thread rule and with every core in the pool, and ``certify_level``
+    on one and two threads by ``dim`` x chains (:mod:`benchmarks.suites._load`), on
+    the CPU.
 
 Per-step times are the difference between runs with ``5`` and ``5 + k`` Langevin
 steps (no polishing, no dither), so start-up and the final float64 re-evaluation
@@ -61,6 +65,7 @@ Usage::
     python -m benchmarks throughput --quick              # every part, small (a minute or two)
     python -m benchmarks throughput --parts throughput breakdown --dims 100 500 --chains 1024
     python -m benchmarks throughput --parts fit --fit-dims 500 --fit-cases linear cubic
+    python -m benchmarks throughput --parts load threads    # small fits and thread counts
     OMP_NUM_THREADS=1 python -m benchmarks throughput --threads 1 ...
     # on a GPU machine (N in {500, 2000, 5000}), after pytest tests/test_cuda.py;
     # benchmarks/gpu_check.sh runs both, each part under a time limit
@@ -83,6 +88,7 @@ from benchmarks._env import load_text as load
 from benchmarks._metrics import emit
 from benchmarks.suites._autograd_cost import autograd_cost
 from benchmarks.suites._fits import core_fits
+from benchmarks.suites._load import load_study, thread_threshold
 from benchmarks.suites._lyapunov import lyapunov_study
 from benchmarks.suites._warm_start import warm_start_study
 from roacert import BisectionSearch, BlockMaxima, GEVTailEstimator, LangevinSampler, ROACertifier
@@ -480,13 +486,14 @@ def rss(args):
 
 
 PARTS = ("throughput", "breakdown", "tail", "fit", "rss", "setup", "core", "autograd-cost",
-         "lyapunov", "warm-start")
+         "lyapunov", "warm-start", "load", "threads")
 GEMM_PARTS = ("throughput", "breakdown", "tail", "fit", "rss")
 
 QUICK = dict(dims=[100], chains=[256], dtypes=["float64"], autograd_dims=[100], steps=10,
              repeats=1, fit_dims=[10], rss_dim=200, rss_chains=256, rss_budgets=[64],
              setup_dims=[100], core_dims=[10], lyapunov_dims=[200], lyapunov_repeats=1,
-             warm_cases=["vdp"], warm_seeds=1)
+             warm_cases=["vdp"], warm_seeds=1, load_repeats=1, load_settings=["rule"],
+             thread_cases=["vdp:2:1024", "linear:100:1024"])
 
 
 def add_arguments(ap):
@@ -529,6 +536,18 @@ def add_arguments(ap):
     ap.add_argument("--warm-cases", nargs="+", default=["vdp", "cubic-100-s0"])
     ap.add_argument("--warm-seeds", type=int, default=3)
     ap.add_argument("--warm-confidence", type=float, default=0.99)
+    ap.add_argument("--load-repeats", type=int, default=3,
+                    help="quiet/loaded pairs of part load per setting")
+    ap.add_argument("--load-settings", nargs="+", default=["rule", "pool"],
+                    choices=["rule", "pool"],
+                    help="rule: roacert's thread count; pool: OMP_NUM_THREADS = cores")
+    ap.add_argument("--load-timeout", type=float, default=120.0,
+                    help="seconds after which a fit of part load is stopped")
+    ap.add_argument("--thread-cases", nargs="+",
+                    default=["vdp:2:1024", "vdp:2:8192", "cubic:10:1024", "cubic:50:1024",
+                             "cubic:100:1024", "linear:100:1024", "linear:300:1024",
+                             "linear:500:1024"],
+                    help="family:dim:chains of part threads (family vdp, cubic or linear)")
     ap.add_argument("--device", default="cpu",
                     help='torch device of the parts throughput to fit and setup, e.g. "cuda"')
 
@@ -571,3 +590,9 @@ def run(args):
     if "warm-start" in parts:
         print(f"\n## Warm starts between search levels, off and on  [{load()}]")
         warm_start_study(args.warm_cases, args.warm_seeds, args.warm_confidence)
+    if "threads" in parts:
+        print(f"\n## certify_level on one and two torch threads  [{load()}]")
+        thread_threshold(args.thread_cases, args.repeats)
+    if "load" in parts:
+        print(f"\n## The 2-D fit quiet and next to a CPU burner  [{load()}]")
+        load_study(args.load_settings, args.load_repeats, args.load_timeout)

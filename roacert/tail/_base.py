@@ -75,11 +75,18 @@ class BaseTailEstimator:
       when not set): ``shape_``, ``loc_``, ``scale_``, ``endpoint_``,
       ``bound_profile_``, ``bound_order_statistic_``, ``gof_pvalue_``,
       ``at_boundary_``, ``infinite_reason_`` (why the bound is infinite),
-      ``bound_method_`` and ``atoms_`` (why tied maxima were accepted).
+      ``bound_method_`` and ``atoms_`` (why tied maxima were accepted). A
+      diagnostic the bound does not rest on may be computed on first access
+      (:class:`~roacert.tail.GEVTailEstimator`'s ``gof_pvalue_`` under a structural
+      tail exponent); the report then holds its default.
 
     An estimator that follows this protocol without inheriting the mixin works
     too (:meth:`TailReport.of` reads it the same way).
     """
+
+    def _deferred(self):
+        """Names of the diagnostics computed on first access and not computed yet."""
+        return ()
 
     def tail_report(self):
         """The fitted bound, the GEV checks and the diagnostics, with their defaults.
@@ -97,21 +104,30 @@ class BaseTailEstimator:
         name = type(self).__name__
         if not hasattr(self, "upper_bound_"):
             raise TypeError(f"tail_estimator {name} set no upper_bound_ in fit")
-        relies_on_gev = bool(getattr(self, "relies_on_gev_", hasattr(self, "gof_passed_")
-                                     or hasattr(self, "converged_")))
-        missing = [a for a in ("converged_", "gof_passed_") if not hasattr(self, a)]
+        # diagnostics the estimator computes on first access, not yet computed: the
+        # report leaves them at their defaults (an estimator defers only those its
+        # bound does not rest on)
+        deferred = self._deferred() if isinstance(self, BaseTailEstimator) else ()
+
+        def has(attr):
+            return attr in deferred or hasattr(self, attr + "_")
+
+        relies_on_gev = (bool(self.relies_on_gev_) if hasattr(self, "relies_on_gev_")
+                         else has("gof_passed") or has("converged"))
+        missing = [a + "_" for a in ("converged", "gof_passed") if not has(a)]
         if relies_on_gev and missing:
             raise TypeError(
                 f"tail_estimator {name} relies on a GEV model but set no "
                 f"{' or '.join(missing)} in fit: the certifier cannot check its fit")
 
         def number(attr):
-            value = getattr(self, attr + "_", None)
+            value = None if attr in deferred else getattr(self, attr + "_", None)
             return math.nan if value is None else float(value)
 
         return TailReport(
             upper_bound=float(self.upper_bound_), relies_on_gev=relies_on_gev,
             converged=bool(getattr(self, "converged_", True)),
-            gof_passed=bool(getattr(self, "gof_passed_", True)),
+            gof_passed=("gof_passed" in deferred
+                        or bool(getattr(self, "gof_passed_", True))),
             **{attr: number(attr) for attr in _NUMBERS},
             **{attr: getattr(self, attr + "_", None) for attr in _OTHERS})

@@ -19,7 +19,7 @@ from roacert.tail._bounds import (
     profile_endpoint_bound,
 )
 from roacert.tail._gev import gev_fit, gev_logpdf
-from roacert.tail._gof import gof_pvalue
+from roacert.tail._gof import gof_pvalue, gof_statistic
 from roacert.tail._pot import gpd_endpoint_bound, gpd_fit
 
 __all__ = ["GEVTailEstimator"]
@@ -118,9 +118,12 @@ class GEVTailEstimator(BaseTailEstimator, DensityMixin, BaseEstimator):
     gof_statistic_ : float
         Observed goodness-of-fit statistic.
     gof_pvalue_ : float
-        Its parametric-bootstrap p-value.
+        Its parametric-bootstrap p-value. Its ``n_gof_bootstrap`` refits run in
+        :meth:`fit` when the bound rests on the GEV fit, and on first access
+        otherwise (the structural order-statistic bound, the certifier's default):
+        the same seed, the same value.
     gof_passed_ : bool
-        ``gof_pvalue_ >= gof_level``.
+        ``gof_pvalue_ >= gof_level`` (computed with it).
     converged_ : bool
         Whether the maximum likelihood fit met its gradient tolerances.
     at_boundary_ : {None, "xi=-1", "xi=0"}
@@ -320,8 +323,8 @@ class GEVTailEstimator(BaseTailEstimator, DensityMixin, BaseEstimator):
             self.bound_profile_ = self.bound_order_statistic_ = math.inf
             self.upper_bound_ = math.inf
             self.infinite_reason_ = reason
-            self.gof_statistic_ = self.gof_pvalue_ = math.nan
-            self.gof_passed_ = False
+            self.gof_statistic_ = math.nan
+            self._gof_pvalue, self._gof_args = math.nan, None
             self.bound_method_ = None
             self.relies_on_gev_ = False
             if (structural and self.method in ("combined", "order_statistic")
@@ -345,11 +348,13 @@ class GEVTailEstimator(BaseTailEstimator, DensityMixin, BaseEstimator):
             reason_fit = "the maximum likelihood fit did not converge"
         else:
             reason_fit = None
-        res = gof_pvalue(x, fit, statistic=self.gof, n_boot=self.n_gof_bootstrap,
-                         random_state=seed_gof)
-        self.gof_statistic_ = res.statistic
-        self.gof_pvalue_ = res.pvalue
-        self.gof_passed_ = bool(res.pvalue >= self.gof_level)
+        self.gof_statistic_ = gof_statistic(x, fit, self.gof)
+        # the p-value's refits run now only when the bound rests on the GEV fit, else
+        # on first access of gof_pvalue_ (from the same seed: the same value)
+        self._gof_pvalue = None
+        self._gof_args = (x, fit, self.gof, self.n_gof_bootstrap, self.gof_level, seed_gof)
+        if not (structural and self.method in ("combined", "order_statistic")):
+            self._gof_test()
 
         b_prof = profile_endpoint_bound(x, self.confidence)
         b_ord = order_statistic_bound(x, self.confidence, k=k, tail_exponent=a)
@@ -398,6 +403,34 @@ class GEVTailEstimator(BaseTailEstimator, DensityMixin, BaseEstimator):
             reasons.insert(0, reason_fit)
         self.infinite_reason_ = "; ".join(reasons) if math.isinf(self.upper_bound_) else None
         return self
+
+    def _gof_test(self):
+        """The goodness-of-fit p-value, computed on the first call after ``fit``."""
+        if "_gof_pvalue" not in vars(self):
+            raise AttributeError("the goodness of fit is known only after fit")
+        if self._gof_pvalue is None:
+            x, fit, statistic, n_boot, _, seed = self._gof_args
+            self._gof_pvalue = gof_pvalue(x, fit, statistic=statistic, n_boot=n_boot,
+                                          random_state=seed).pvalue
+        return self._gof_pvalue
+
+    def _deferred(self):
+        # the report leaves a p-value not yet computed at NaN rather than compute it
+        return ("gof_pvalue", "gof_passed") if self._gof_pvalue is None else ()
+
+    @property
+    def gof_pvalue_(self):
+        """float: The parametric-bootstrap p-value of ``gof_statistic_``.
+
+        Computed in ``fit`` when the bound rests on the GEV fit, else on first access.
+        """
+        return self._gof_test()
+
+    @property
+    def gof_passed_(self):
+        """bool: ``gof_pvalue_ >= gof_level`` (``False`` without a GEV fit)."""
+        pvalue = self._gof_test()
+        return bool(pvalue >= self._gof_args[4]) if self._gof_args is not None else False
 
     def score_samples(self, X):
         """GEV log-density of each sample under the fitted law.
