@@ -4,7 +4,8 @@ A small problem (``dim`` times the chains of one chunk below :data:`SMALL_WORK`)
 gains nothing from a thread pool, whose operations are too small to split, and
 loses up to tenfold while another process keeps the cores busy, because OpenMP
 threads spin-wait for a core at every parallel region. :func:`fit_threads` runs
-such a fit on one thread and restores the previous count afterwards.
+such a fit (``ROACertifier.fit`` and ``certify_level``, ``LangevinSampler.sample``)
+on one thread and restores the previous count afterwards.
 
 A count the user chose is kept: when ``OMP_NUM_THREADS`` or ``MKL_NUM_THREADS`` is
 set, or ``torch.get_num_threads()`` differs from its value when roacert was first
@@ -16,6 +17,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+from numbers import Integral
 
 import torch
 
@@ -57,16 +59,16 @@ def work_size(dim, sampler):
     -------
     size : int or None
     """
-    if not isinstance(dim, int) or isinstance(dim, bool) or dim < 1:
+    if not isinstance(dim, Integral) or isinstance(dim, bool) or dim < 1:
         return None
     try:
-        if hasattr(sampler, "chunk_sizes"):
-            chains = max(sampler.chunk_sizes(dim))
-        else:
-            chains = sampler.get_params()["n_chains"]
-        return int(dim) * int(chains)
-    except (AttributeError, KeyError, TypeError, ValueError):
-        return None  # an invalid parameter: the fit's own validation reports it
+        chains = (max(sampler.chunk_sizes(int(dim))) if hasattr(sampler, "chunk_sizes")
+                  else sampler.get_params()["n_chains"])
+    except Exception:  # an invalid parameter: the fit's own validation reports it
+        return None
+    if not isinstance(chains, Integral) or isinstance(chains, bool) or chains < 1:
+        return None
+    return int(dim) * int(chains)
 
 
 def threads_for(size):

@@ -1,9 +1,10 @@
 """Run every gallery example headless in a subprocess (``MPLBACKEND=Agg``).
 
 Each example must exit 0 and leave at least one figure open (the runner saves
-them, so a figure that cannot be drawn fails too). All but the two cheapest
-examples are marked ``slow`` (see ``FAST``): run them with
-``pytest -m slow tests/test_examples.py``.
+them, so a figure that cannot be drawn fails too). The two cheapest examples (see
+``FAST``) run by default, one after the other in one subprocess (one interpreter
+start and one import of roacert and matplotlib); the others are marked ``slow``, one
+subprocess each: run them with ``pytest -m slow tests/test_examples.py``.
 """
 
 import os
@@ -21,26 +22,49 @@ EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 # default; the others are `slow`.
 FAST = {"plot_tail_diagnostics.py", "plot_high_dimensional.py"}
 
+# runs each example given (path, output folder, path, output folder, ...) in turn, in
+# its own folder, and prints the number of figures it left open
 RUNNER = r"""
 import os, runpy, sys
 import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 plt.show = lambda *a, **k: None
-path, out = sys.argv[1], sys.argv[2]
-os.chdir(out)
-runpy.run_path(path, run_name="__main__")
-nums = plt.get_fignums()
-for i in nums:
-    plt.figure(i).savefig(os.path.join(out, f"figure_{i}.png"), dpi=50)
-print(f"FIGURES={len(nums)}")
+args = sys.argv[1:]
+for path, out in zip(args[::2], args[1::2]):
+    os.chdir(out)
+    runpy.run_path(path, run_name="__main__")
+    nums = plt.get_fignums()
+    for i in nums:
+        plt.figure(i).savefig(os.path.join(out, f"figure_{i}.png"), dpi=50)
+    print(f"FIGURES {os.path.basename(path)}={len(nums)}", flush=True)
+    plt.close("all")
 """
 
 
-def _examples():
-    paths = sorted(EXAMPLES.glob("plot_*.py"))
-    return [pytest.param(p, id=p.stem,
-                         marks=() if p.name in FAST else pytest.mark.slow) for p in paths]
+def _run_headless(paths, tmp_path):
+    """Run the examples in one subprocess; check each one's exit and figures."""
+    # this checkout's roacert, whatever is installed (the runner changes folder)
+    path = os.pathsep.join(filter(None, [str(EXAMPLES.parent), os.environ.get("PYTHONPATH")]))
+    env = dict(os.environ, MPLBACKEND="Agg", PYTHONPATH=path)
+    outs = [tmp_path / p.stem for p in paths]
+    for out in outs:
+        out.mkdir()
+    args = [str(a) for pair in zip(paths, outs, strict=True) for a in pair]
+    proc = subprocess.run([sys.executable, "-c", RUNNER, *args],
+                          capture_output=True, text=True, timeout=600, env=env)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    for path, out in zip(paths, outs, strict=True):
+        n_figures = int(proc.stdout.split(f"FIGURES {path.name}=", 1)[1].split()[0])
+        if "is not installed" in proc.stdout:  # an optional dependency is missing
+            continue
+        assert n_figures >= 1, path.name
+        assert len(list(out.glob("figure_*.png"))) == n_figures, path.name
+
+
+def _slow_examples():
+    return [pytest.param(p, id=p.stem, marks=pytest.mark.slow)
+            for p in sorted(EXAMPLES.glob("plot_*.py")) if p.name not in FAST]
 
 
 def test_gallery_is_not_empty():
@@ -61,14 +85,10 @@ def test_gallery_script_header(path):
     assert "# %%" in text
 
 
-@pytest.mark.parametrize("path", _examples())
+def test_cheap_examples_run_headless(tmp_path):
+    _run_headless([EXAMPLES / name for name in sorted(FAST)], tmp_path)
+
+
+@pytest.mark.parametrize("path", _slow_examples())
 def test_example_runs_headless(path, tmp_path):
-    env = dict(os.environ, MPLBACKEND="Agg")
-    proc = subprocess.run([sys.executable, "-c", RUNNER, str(path), str(tmp_path)],
-                          capture_output=True, text=True, timeout=600, env=env)
-    assert proc.returncode == 0, proc.stderr[-3000:]
-    n_figures = int(proc.stdout.rsplit("FIGURES=", 1)[1])
-    if "is not installed" in proc.stdout:  # an optional dependency is missing
-        return
-    assert n_figures >= 1
-    assert len(list(tmp_path.glob("figure_*.png"))) == n_figures
+    _run_headless([path], tmp_path)

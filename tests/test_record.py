@@ -73,8 +73,9 @@ V = QuadraticLyapunov.from_linearization(system)
 _PRINT_FINGERPRINTS = """
 import runpy, sys
 from roacert import fingerprint
-ns = runpy.run_path(sys.argv[1], run_name="__roacert_spec__")
-print(fingerprint(ns["system"]), fingerprint(ns["V"]))
+for spec in sys.argv[1:]:
+    ns = runpy.run_path(spec, run_name="__roacert_spec__")
+    print(fingerprint(ns["system"]), fingerprint(ns["V"]))
 """
 
 
@@ -297,20 +298,23 @@ def test_fingerprint_terminates_on_recursive_globals():
 
 
 def test_fingerprint_same_in_separate_processes(tmp_path):
-    def fingerprints(spec, seed):
+    def fingerprints(seed, *specs):
+        """The (system, V) fingerprints of each spec, in one process of this hash seed."""
         env = dict(os.environ, PYTHONHASHSEED=str(seed))
-        out = subprocess.run([sys.executable, "-c", _PRINT_FINGERPRINTS, str(spec)], env=env,
-                             capture_output=True, text=True, check=True, timeout=120)
-        return out.stdout.split()
+        out = subprocess.run([sys.executable, "-c", _PRINT_FINGERPRINTS, *map(str, specs)],
+                             env=env, capture_output=True, text=True, check=True,
+                             timeout=120)
+        return [line.split() for line in out.stdout.splitlines()]
 
     spec = tmp_path / "spec.py"
     spec.write_text(_SPEC.format(mu=0.5))
-    # another string-hash seed: the frozenset constant's order changes
-    first = fingerprints(spec, 1)
-    assert len(first) == 2 and fingerprints(spec, 2) == first
     other = tmp_path / "other.py"
     other.write_text(_SPEC.format(mu=0.25))
-    assert fingerprints(other, 1)[0] != first[0]
+    first, first_other = fingerprints(1, spec, other)
+    # another string-hash seed: the frozenset constant's order changes
+    (second,) = fingerprints(2, spec)
+    assert len(first) == 2 and second == first
+    assert first_other[0] != first[0]
 
 
 def test_level_result_keeps_its_block_maxima(fitted):

@@ -4,6 +4,7 @@ import pytest
 import torch
 
 from roacert import LangevinSampler, ROACertifier, _threads
+from roacert._region import Region
 from roacert.exceptions import SystemShapeError
 from roacert.lyapunov import QuadraticLyapunov
 from roacert.systems import VanDerPol
@@ -45,6 +46,16 @@ def test_small_problem_runs_on_one_thread_and_restores(two_default_threads):
     system.seen = set()
     V = QuadraticLyapunov.from_linearization(VanDerPol())
     _small_certifier().certify_level(system, V, 1.0)
+    assert system.seen == {1}
+    assert torch.get_num_threads() == 2
+
+
+def test_sampler_alone_follows_the_rule(two_default_threads):
+    system = _Recording()
+    system.seen = set()
+    region = Region(system, QuadraticLyapunov.from_linearization(VanDerPol()), 1.0)
+    system.seen.clear()  # the region's own checks ran outside the sampler
+    LangevinSampler(n_chains=128, n_steps=5, n_polish_steps=2, random_state=0).sample(region)
     assert system.seen == {1}
     assert torch.get_num_threads() == 2
 

@@ -38,22 +38,24 @@ from benchmarks._env import load_text as load
 from benchmarks._metrics import emit
 
 FIT_CHILD = """
-import json
+import json, time
 from roacert import ROACertifier
 from roacert.lyapunov import QuadraticLyapunov
 from roacert.systems import VanDerPol
-import torch
 system = VanDerPol()
-cert = ROACertifier(random_state=0).fit(system, QuadraticLyapunov.from_linearization(system))
-print(json.dumps({"fit_s": cert.fit_time_, "rho": cert.certified_rho_,
-                  "threads_after": torch.get_num_threads()}))
+V = QuadraticLyapunov.from_linearization(system)
+cpu = time.process_time()
+cert = ROACertifier(random_state=0).fit(system, V)
+print(json.dumps({"fit_s": cert.fit_time_, "cpu_s": time.process_time() - cpu,
+                  "rho": cert.certified_rho_}))
 """
 
 BURNER = "while True: pass"
 
 
 def _fit_in_child(setting, timeout):
-    """``fit_time_`` (s) and level of one fit in a fresh subprocess, or (inf, nan)."""
+    """``fit_time_`` and CPU seconds (all threads) of one fit in a fresh subprocess, and
+    its level; ``(inf, nan, nan)`` past ``timeout``."""
     env = child_env()
     for name in ("OMP_NUM_THREADS", "MKL_NUM_THREADS"):
         env.pop(name, None)
@@ -63,9 +65,9 @@ def _fit_in_child(setting, timeout):
         out = subprocess.run([sys.executable, "-c", FIT_CHILD], capture_output=True,
                              text=True, check=True, env=env, timeout=timeout)
     except subprocess.TimeoutExpired:
-        return np.inf, np.nan
+        return np.inf, np.nan, np.nan
     row = json.loads(out.stdout.strip().splitlines()[-1])
-    return row["fit_s"], row["rho"]
+    return row["fit_s"], row["cpu_s"], row["rho"]
 
 
 class _Burner:
@@ -91,18 +93,21 @@ def _show(t, timeout):
 def load_study(settings, repeats, timeout):
     print(f"2-D Van der Pol fit (fit_time_, s) quiet and next to {os.cpu_count()} busy "
           f"loops, in pairs; fits past {timeout:.0f} s are stopped")
+    print("cpu: CPU seconds of the fit's process (all its threads); the load column is "
+          "the machine's, the burner's loops included")
     print(f"{'setting':>7} {'pair':>4} {'quiet_s':>8} {'loaded_s':>8} {'loaded/quiet':>12} "
-          f"{'rho':>8}  load")
+          f"{'quiet_cpu':>9} {'loaded_cpu':>10} {'rho':>8}  load")
     for setting in settings:
         quiet, loaded = [], []
         for r in range(repeats):
-            tq, rho = _fit_in_child(setting, timeout)
+            tq, cq, rho = _fit_in_child(setting, timeout)
             with _Burner():
-                tl, _ = _fit_in_child(setting, timeout)
+                tl, cl, _ = _fit_in_child(setting, timeout)
             quiet.append(tq)
             loaded.append(tl)
             print(f"{setting:>7} {r:>4} {_show(tq, timeout):>8} {_show(tl, timeout):>8} "
-                  f"{tl / tq:>12.1f} {rho:>8.6g}  {load()}", flush=True)
+                  f"{tl / tq:>12.1f} {cq:>9.2f} {cl:>10.2f} {rho:>8.6g}  {load()}",
+                  flush=True)
         mq, ml = float(np.median(quiet)), float(np.median(loaded))
         emit(f"2-D fit quiet | {setting}", mq, "s")
         emit(f"2-D fit loaded | {setting}", ml, "s")

@@ -16,6 +16,7 @@ from sklearn.utils import check_random_state
 from sklearn.utils._param_validation import Interval, StrOptions
 
 from roacert._region import resolve_dtype
+from roacert._threads import fit_threads
 from roacert.sampling._chunk import Chunk
 from roacert.sampling._fused import linear_quadratic_langevin
 from roacert.sampling._noise import GaussianNoise
@@ -415,6 +416,12 @@ class LangevinSampler(BaseEstimator):
         UnboundedLevelSetError
             If a start ray or a chain's ray does not cross ``V = rho``.
         """
+        # one torch thread for a small region (roacert._threads)
+        with fit_threads(region.dim, self):
+            return self._sample(region, stop_on_counterexample, warm_start)
+
+    def _sample(self, region, stop_on_counterexample, warm_start):
+        """:meth:`sample` on the thread count chosen for the region."""
         self._validate_params()
         if torch.empty(0, device=self.device).device != region.T.device:
             raise ValueError(

@@ -85,6 +85,22 @@ def test_structural_exponent_sets_aside_infinite_profile():
     assert est.upper_bound_ > 0.0 - 1.0 / -0.05 or est.upper_bound_ >= x.max()
 
 
+def test_gof_pvalue_not_needed_by_the_bound_is_computed_on_access():
+    x = gev_rvs(-0.5, 0.0, 1.0, size=80, random_state=7)
+    # the structural bound does not rest on the GEV fit: the refits wait for an access
+    lazy = GEVTailEstimator(random_state=0, n_gof_bootstrap=49).fit(x, dimension=3)
+    report = lazy.tail_report()
+    assert math.isnan(report.gof_pvalue) and not report.relies_on_gev
+    # without a structural exponent the bound needs it: computed in fit, same seed
+    eager = GEVTailEstimator(random_state=0, n_gof_bootstrap=49).fit(x)
+    assert not math.isnan(eager.tail_report().gof_pvalue)
+    lazy.set_params(n_gof_bootstrap=9, gof="ks")  # after fit: not used by the p-value
+    assert lazy.gof_pvalue_ == eager.gof_pvalue_ and lazy.gof_passed_ == eager.gof_passed_
+    assert lazy.tail_report().gof_pvalue == eager.gof_pvalue_
+    assert lazy.gof_statistic_ == eager.gof_statistic_
+    assert not hasattr(GEVTailEstimator(), "gof_pvalue_")
+
+
 def test_random_state_reproducible_and_clone():
     x = gev_rvs(-0.5, 0.0, 1.0, size=80, random_state=7)
     a = GEVTailEstimator(random_state=0, n_gof_bootstrap=49).fit(x)
