@@ -24,7 +24,7 @@ from sklearn.utils.validation import check_is_fitted
 
 from roacert._level_test import LevelTest
 from roacert._problem import check_block_count, device_of, dtype_of, prepare_problem
-from roacert._region import REGION_KINDS, Region
+from roacert._region import DOMAIN_MODES, REGION_KINDS, Region
 from roacert._result import STATUSES, LevelResult
 from roacert._search_run import SearchRun
 from roacert.sampling import LangevinSampler
@@ -97,6 +97,17 @@ class ROACertifier(BaseEstimator):
         ``Vdot < -kappa V`` on the set (exponential decrease at rate ``kappa``),
         or ``V(F(x)) - V(x) < -kappa V(x)`` for a map. ``0`` asks for decrease
         alone. See :doc:`/certificate`.
+    domain : None, (lo, hi) or callable, default=None
+        State constraint: a box ``lo <= x <= hi`` (floats or arrays of shape
+        ``(dim,)``, ``lo < 0 < hi``) or a torch function ``g`` with ``g(x) <= 0``
+        inside and ``g(0) < 0``. ``None``: no constraint.
+    domain_mode : {"contain", "intersect"}, default="contain"
+        ``"contain"``: the certified set must lie inside ``domain`` (a level whose
+        set leaves it is rejected, with a state of the set outside it).
+        ``"intersect"`` (a box only): the certified set is the sublevel set cut by
+        the box, certified when the decrease holds on it and, for a map, ``F(x)``
+        stays in the box (for a vector field, ``f`` points into the box on its
+        faces). See :doc:`/certificate`.
     confirm : bool, default=True
         Re-certify the level found by the search with fresh, independent chains
         and report that test: at most 3 candidate levels from the top, each at
@@ -206,6 +217,8 @@ class ROACertifier(BaseEstimator):
         "confidence": [Interval(Real, 0, 1, closed="neither"), None],
         "region": [StrOptions(set(REGION_KINDS))],
         "kappa": [Interval(Real, 0, None, closed="left")],
+        "domain": [None, callable, "array-like"],
+        "domain_mode": [StrOptions(set(DOMAIN_MODES))],
         "confirm": ["boolean"],
         "warm_start": ["boolean"],
         "looks": [Interval(Integral, 1, None, closed="left"), StrOptions({"auto"})],
@@ -215,9 +228,9 @@ class ROACertifier(BaseEstimator):
     }
 
     def __init__(self, *, sampler=None, block_maxima=None, tail_estimator=None, search=None,
-                 confidence=None, region="sublevel", kappa=0.0, confirm=True,
-                 looks="auto", warm_start=False, max_time=None, random_state=None,
-                 verbose=0):
+                 confidence=None, region="sublevel", kappa=0.0, domain=None,
+                 domain_mode="contain", confirm=True, looks="auto", warm_start=False,
+                 max_time=None, random_state=None, verbose=0):
         self.sampler = sampler
         self.block_maxima = block_maxima
         self.tail_estimator = tail_estimator
@@ -225,6 +238,8 @@ class ROACertifier(BaseEstimator):
         self.confidence = confidence
         self.region = region
         self.kappa = kappa
+        self.domain = domain
+        self.domain_mode = domain_mode
         self.confirm = confirm
         self.looks = looks
         self.warm_start = warm_start
@@ -297,7 +312,8 @@ class ROACertifier(BaseEstimator):
         steps = self._build_steps()
         check_block_count(steps.sampler, steps.block_maxima, steps.tail_estimator)
         problem = prepare_problem(system, V, steps.sampler, self.region,
-                                  kappa=float(self.kappa))
+                                  kappa=float(self.kappa), domain=self.domain,
+                                  domain_mode=self.domain_mode)
         if not self._certifiable(problem):
             warnings.warn(
                 "V's Hessian at the origin is not positive definite (or not available: "
@@ -366,6 +382,7 @@ class ROACertifier(BaseEstimator):
         self.sampler_, self.block_maxima_, self.tail_estimator_, self.search_ = steps
         self.n_features_in_ = problem.dim
         self._V = V
+        self._domain = problem.geometry.domain
         self._identity = _identities(system, V)
         self.confirmed_ = False
         self.stopped_reason_ = "converged"
@@ -403,8 +420,8 @@ class ROACertifier(BaseEstimator):
     def _clear_fit(self):
         """Drop every fitted attribute (those ending in ``_``) and the fitted problem."""
         for name in list(vars(self)):
-            if (name.endswith("_") and not name.startswith("__")) or name in ("_V",
-                                                                              "_identity"):
+            if (name.endswith("_") and not name.startswith("__")) or name in (
+                    "_V", "_identity", "_domain"):
                 delattr(self, name)
 
     def __sklearn_is_fitted__(self):
@@ -424,7 +441,8 @@ class ROACertifier(BaseEstimator):
         -------
         inside : ndarray of bool of shape (n_samples,)
             True where ``x`` lies in the star-shaped component of
-            ``{V <= certified_rho_}`` that was certified.
+            ``{V <= certified_rho_}`` that was certified, and in the ``domain``
+            when there is one.
         """
         return self._radial_ratio(X) <= 1.0
 
@@ -467,6 +485,14 @@ class ROACertifier(BaseEstimator):
         above = v > self.certified_rho_
         ratio = torch.where(above, torch.maximum(ratio, torch.sqrt(v / self.certified_rho_)),
                             ratio)
+        domain = getattr(self, "_domain", None)
+        if domain is not None:
+            # a box cuts each ray at 1 / gauge (continuous, for the plots); a
+            # domain {g <= 0} has no such ratio: its outside is never inside
+            X64 = torch.as_tensor(X, dtype=torch.float64)
+            with torch.no_grad():
+                ratio = (torch.maximum(ratio, domain.gauge(X64)) if domain.is_box else
+                         torch.where(domain.violation(X64) > 0, torch.inf, ratio))
         return ratio.numpy()
 
     def score(self, X, y=None):

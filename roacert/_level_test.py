@@ -13,6 +13,7 @@ from dataclasses import dataclass
 from numbers import Integral
 
 import numpy as np
+import torch
 from sklearn.base import clone
 
 from roacert._problem import chains_and_block, k_order
@@ -164,6 +165,17 @@ class LevelTest:
                 evidence={"core_rate": region.core_rate}, **common)
             res.time_s = time.perf_counter() - t0
             return res, np.empty((0, region.dim))
+        x_out = None
+        if region.domain is not None and region.domain_mode == "contain":
+            x_out = region.contain_counterexample(
+                torch.Generator(device=region.device).manual_seed(int(seed)))
+        if x_out is not None:
+            res = LevelResult(
+                status="rejected", upper_bound=np.nan, counterexample=x_out,
+                max_observed=np.nan, reason=_OUTSIDE_REASON,
+                evidence={"outside_domain": True}, **common)
+            res.time_s = time.perf_counter() - t0
+            return res, np.empty((0, region.dim))
         try:
             res, states = self._looks(region, seed, budget, common,
                                       {} if warm is None else {"warm_start": warm})
@@ -210,6 +222,10 @@ class LevelTest:
         return res, sample.states
 
 
+_OUTSIDE_REASON = ("counterexample: a state of the set outside the domain (domain_mode="
+                   "'contain' needs the whole set inside it)")
+
+
 def decide(sample, region, blocks, tail_proto, seed, confidence, common):
     """The level's status from one sample: counterexample, bound and tail checks.
 
@@ -234,8 +250,17 @@ def decide(sample, region, blocks, tail_proto, seed, confidence, common):
     if sample.counterexample is not None:
         return LevelResult(
             status="rejected", upper_bound=np.nan, counterexample=sample.counterexample,
-            reason=f"counterexample: a state with V <= rho and {region.condition}",
+            reason=("counterexample: a state with V <= rho and "
+                    + region.failed_condition(sample.counterexample)),
             evidence=coverage_evidence(sample, region.manifold_dim), **common)
+    if region.domain is not None and region.domain_mode == "contain":
+        outside = ~region.domain.contains(torch.as_tensor(sample.states))
+        if bool(torch.any(outside)):
+            return LevelResult(
+                status="rejected", upper_bound=np.nan,
+                counterexample=sample.states[int(torch.nonzero(outside)[0, 0])],
+                reason=_OUTSIDE_REASON,
+                evidence=coverage_evidence(sample, region.manifold_dim), **common)
     if region.discrete:
         x_out = region.escape_counterexample(
             np.vstack([sample.states, np.asarray(sample.argmax_state).reshape(1, -1)]))

@@ -14,6 +14,7 @@ import numpy as np
 import torch
 
 from roacert._region import (
+    Domain,
     Region,
     _hessian_at_origin,
     linearization_directions,
@@ -249,11 +250,12 @@ class Linearization:
             directions = linearization_directions(A, H, transform, discrete=discrete)
         return cls(A=A, H=H, transform=transform, core=core, directions=directions)
 
-    def geometry(self, system, V, kind, *, dtype, device, kappa=0.0):
+    def geometry(self, system, V, kind, *, dtype, device, kappa=0.0, domain=None,
+                 domain_mode="contain"):
         """The level-independent :class:`Region` (at level 1) of this linearization."""
         return Region(system, V, 1.0, kind=kind, transform=self.transform, dtype=dtype,
                       device=device, directions=self.directions, core=self.core,
-                      kappa=kappa)
+                      kappa=kappa, domain=domain, domain_mode=domain_mode)
 
 
 @dataclass(frozen=True, eq=False)
@@ -265,7 +267,8 @@ class Problem:
     geometry: Region
 
 
-def prepare_problem(system, V, sampler, kind, kappa=0.0):
+def prepare_problem(system, V, sampler, kind, kappa=0.0, domain=None,
+                    domain_mode="contain"):
     """Check ``system`` and ``V`` and build the geometry every level copies.
 
     The geometry is a :class:`Region` (whitening, seed rays, the whitened forms
@@ -280,6 +283,10 @@ def prepare_problem(system, V, sampler, kind, kappa=0.0):
     kind : {"sublevel", "boundary"}
     kappa : float, default=0.0
         The margin of the decrease condition (:class:`~roacert.ROACertifier`).
+    domain : None, (lo, hi) or callable, default=None
+        The certifier's ``domain`` parameter (:meth:`Domain.of
+        <roacert._region._domain.Domain.of>`).
+    domain_mode : {"contain", "intersect"}, default="contain"
 
     Returns
     -------
@@ -293,10 +300,25 @@ def prepare_problem(system, V, sampler, kind, kappa=0.0):
             f"sampler device={device!r} cannot be used on this machine: {exc}") from None
     discrete = is_discrete(system)  # Region refuses region="boundary" for a map
     dim, A = check_problem(system, V, dtype, device)
+    domain = check_domain(domain, dim, device)
     linearization = Linearization.at_origin(
         V, dim, A, device=device, precondition=getattr(sampler, "precondition", True),
         seeded=bool(getattr(sampler, "linearization_starts", 0)), discrete=discrete,
         kappa=kappa)
     return Problem(dim=dim, linearization=linearization,
                    geometry=linearization.geometry(system, V, kind, dtype=dtype,
-                                                   device=device, kappa=kappa))
+                                                   device=device, kappa=kappa,
+                                                   domain=domain,
+                                                   domain_mode=domain_mode))
+
+
+def check_domain(spec, dim, device):
+    """The :class:`~roacert._region._domain.Domain` of ``spec``, checked to hold the origin."""
+    domain = Domain.of(spec, dim)
+    if domain is not None and not domain.is_box:
+        zero = torch.zeros(1, dim, dtype=torch.float64, device=device)
+        g0 = call_user("domain", lambda x: domain.violation(x), zero)
+        if not float(g0.reshape(-1)[0]) < 0:
+            raise ValueError(f"domain g(0) = {float(g0.reshape(-1)[0]):.3g}: the origin must "
+                             "lie strictly inside the domain (g(0) < 0)")
+    return domain

@@ -392,6 +392,9 @@ def params_to_record(estimator):
         elif key == "random_state" and value is not None and not isinstance(value, Integral):
             # a RandomState instance cannot be stored; its state is what it is now
             params[key] = {"unreproducible": repr(value)}
+        elif callable(value) and not isinstance(value, type):
+            # a function (a domain g) cannot be stored either: its repr names it
+            params[key] = {"unreproducible": repr(value), "callable": True}
         else:
             params[key] = to_jsonable(value)
     return {"class": f"{cls.__module__}.{cls.__qualname__}", "params": params}
@@ -413,6 +416,10 @@ def params_from_record(entry):
     for key, value in entry["params"].items():
         if isinstance(value, dict) and "class" in value and "params" in value:
             params[key] = params_from_record(value)
+        elif isinstance(value, dict) and value.get("callable"):
+            raise ValueError(
+                f"the record's {key} was a function ({value['unreproducible']}); it cannot "
+                f"be rebuilt from the record: set it again with set_params({key}=...).")
         elif isinstance(value, dict) and "unreproducible" in value:
             raise ValueError(
                 f"the record's {key} was a RandomState instance ({value['unreproducible']}); "

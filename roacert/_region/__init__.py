@@ -49,10 +49,14 @@ projection, retraction, radial crossings, boundedness, core),
 :mod:`~roacert._region._evaluation` (the three evaluation paths, one chosen when a
 region is built), :mod:`~roacert._region._linearization` (Hessian at the origin,
 :func:`preconditioner`, :func:`linearization_directions`) and
-:mod:`~roacert._region._counterexample` (the float64 re-checks).
+:mod:`~roacert._region._counterexample` (the float64 re-checks),
+:mod:`~roacert._region._decrease` (the monitored decrease of a vector field or a
+map, with the margin ``kappa``) and :mod:`~roacert._region._domain` (state
+constraints: the domain's geometry and containment).
 """
 
 from roacert._region._counterexample import CORE_RATE_RTOL
+from roacert._region._domain import DOMAIN_MODES, Domain
 from roacert._region._dtype import resolve_dtype
 from roacert._region._geometry import ON_BOUNDARY, REGION_KINDS, STRUCTURES, Region
 from roacert._region._linearization import (
@@ -64,4 +68,4 @@ from roacert._region._linearization import (
 
 __all__ = ["Region", "REGION_KINDS", "STRUCTURES", "linearization_directions",
            "preconditioner", "resolve_dtype", "CORE_RATE_RTOL", "ON_BOUNDARY", "SPHERE_TOL",
-           "_hessian_at_origin"]
+           "_hessian_at_origin", "Domain", "DOMAIN_MODES"]

@@ -15,11 +15,12 @@ import numpy as np
 import torch
 
 from roacert._region._decrease import decrease
+from roacert._region._domain import constraint_at
 from roacert._region._dtype import float_tensor
 from roacert.exceptions import RoacertError
 
-__all__ = ["CORE_RATE_RTOL", "core_counterexample", "escape_counterexample", "monitored_at",
-           "verify_counterexample"]
+__all__ = ["CORE_RATE_RTOL", "core_counterexample", "escape_counterexample",
+           "failed_condition", "monitored_at", "verify_counterexample"]
 
 # core_rate is "positive" for a refutation only above this share of the largest
 # magnitude of the pencil's eigenvalues (rounding of the eigensolver is ~1e-15 dim)
@@ -46,9 +47,34 @@ def verify_counterexample(region, y):
     for shrink in (1.0, 1.0 - 1e-12, 1.0 - 1e-9):
         xs = x * shrink
         v, vdot = _numerator(region, xs)
-        if 0 < v <= region.rho and vdot >= 0 and math.isfinite(vdot):
+        if not (0 < v <= region.rho and math.isfinite(vdot)):
+            continue
+        if region._box is None:
+            if vdot >= 0:
+                return xs[0].detach().cpu().numpy()
+            continue
+        # a cut set: the state must lie in the box; the decrease or the constraint fails
+        if float(region.domain.violation(xs)[0]) <= 0 and (
+                vdot >= 0 or _constraint(region, xs) >= 0):
             return xs[0].detach().cpu().numpy()
     return None
+
+
+def _constraint(region, xs):
+    """The domain constraint of an ``"intersect"`` region at float64 states (1, dim)."""
+    with torch.no_grad():
+        return float(constraint_at(region, xs, region.system(xs))[0])
+
+
+def failed_condition(region, x):
+    """Which condition the counterexample ``x`` (original coordinates) fails, in words."""
+    if region._box is not None:
+        xs = torch.as_tensor(np.asarray(x, dtype=float), dtype=torch.float64,
+                             device=region.device).reshape(1, -1)
+        if _constraint(region, xs) >= 0:
+            return ("F(x) outside the domain" if region.discrete
+                    else "f(x) not pointing into the box on a face of the box")
+    return region.condition
 
 
 def monitored_at(region, x):
@@ -56,7 +82,8 @@ def monitored_at(region, x):
     xs = torch.as_tensor(np.asarray(x, dtype=float), dtype=torch.float64,
                          device=region.device).reshape(1, -1)
     v, vdot = _numerator(region, xs)
-    return vdot / v if region.kind == "sublevel" else vdot
+    q = vdot / v if region.kind == "sublevel" else vdot
+    return q if region._box is None else max(q, _constraint(region, xs))
 
 
 def core_counterexample(region, max_halvings=30):

@@ -16,8 +16,9 @@ import torch
 
 from roacert._region import _counterexample
 from roacert._region._decrease import condition_label, decrease_label
+from roacert._region._domain import DOMAIN_MODES, contain_counterexample, domain_constraint
 from roacert._region._dtype import float_tensor, resolve_dtype
-from roacert._region._evaluation import select_evaluation
+from roacert._region._evaluation import _hook, select_evaluation
 from roacert._region._linearization import _hessian_at_origin, linearization_directions
 from roacert.exceptions import NotPositiveDefiniteError, UnboundedLevelSetError
 from roacert.systems._discrete import is_discrete
@@ -85,6 +86,14 @@ class Region:
     kappa : float, default=0.0
         Margin: the monitored quantity is ``q + kappa`` (``Vdot + kappa V`` on the
         ``"boundary"`` kind). ``core`` is given with it already added.
+    domain : Domain or None, default=None
+        State constraint (:mod:`roacert._region._domain`).
+    domain_mode : {"contain", "intersect"}, default="contain"
+        ``"contain"``: the set is searched as without a domain (its containment is
+        checked apart). ``"intersect"`` (a box): the searched set is cut by the
+        box, evaluation is by automatic differentiation, and the monitored
+        quantity is the larger of the ratio and the domain's constraint
+        (:func:`~roacert._region._domain.domain_constraint`).
 
     Attributes
     ----------
@@ -104,7 +113,7 @@ class Region:
 
     def __init__(self, system, V, rho, kind="sublevel", transform=None,
                  dtype=torch.float64, device="cpu", structure="auto", directions=None,
-                 core=None, kappa=0.0):
+                 core=None, kappa=0.0, domain=None, domain_mode="contain"):
         if kind not in REGION_KINDS:
             raise ValueError(f"region must be one of {REGION_KINDS}, got {kind!r}")
         if structure not in STRUCTURES:
@@ -125,9 +134,19 @@ class Region:
         if not (math.isfinite(kappa) and kappa >= 0):
             raise ValueError(f"kappa must be a finite float >= 0, got {kappa!r}")
         self.kappa = kappa
+        if domain_mode not in DOMAIN_MODES:
+            raise ValueError(f"domain_mode must be one of {DOMAIN_MODES}, got {domain_mode!r}")
+        if domain is not None and domain_mode == "intersect" and not domain.is_box:
+            raise ValueError("domain_mode='intersect' needs a box domain (lo, hi); a "
+                             "callable domain is certified with domain_mode='contain'")
+        self.domain, self.domain_mode = domain, domain_mode
+        # the box that cuts the searched set (intersect): the chains sample it by
+        # automatic differentiation, the monitored quantity gains the constraint
+        self._box = domain if domain is not None and domain_mode == "intersect" else None
+        if self._box is not None:
+            structure = "none"
         self.dtype = resolve_dtype(dtype)
         self.device = torch.device(device)
-        self.structure = structure
         T = np.eye(self.dim) if transform is None else np.asarray(transform, dtype=float)
         if T.shape != (self.dim, self.dim) or not np.all(np.isfinite(T)):
             raise ValueError(f"transform must be a finite ({self.dim}, {self.dim}) matrix, "
@@ -152,6 +171,7 @@ class Region:
         self._seed_values = None
         self._T_inv = None
         # the evaluation path, chosen once: the closed forms when the hooks allow them
+        self.structure = structure
         self._evaluation = select_evaluation(system, V, T, structure, self._identity,
                                              self.dtype, self.device,
                                              discrete=self.discrete, kappa=kappa)
@@ -189,7 +209,8 @@ class Region:
             self._reference = Region(self.system, self.V, self.rho, kind=self.kind,
                                      transform=self._T_np, dtype=torch.float64,
                                      device=self.device, structure="none",
-                                     directions=self._directions, kappa=self.kappa)
+                                     directions=self._directions, kappa=self.kappa,
+                                     domain=self.domain, domain_mode=self.domain_mode)
         return self._reference
 
     def seed_directions(self):
@@ -298,7 +319,10 @@ class Region:
             If ``f`` or ``V`` gives NaN or inf at one of the points; the message
             names the state.
         """
-        return self._evaluation.evaluate(self, y, need_grad)
+        out = self._evaluation.evaluate(self, y, need_grad)
+        if self._box is None:
+            return out
+        return domain_constraint(self, y, need_grad, *out)
 
     def _radial_scale(self, v):
         """Exact scale factors of the retraction for a quadratic ``V`` (None: no move)."""
@@ -321,6 +345,9 @@ class Region:
         -------
         y, q, grad, v, normal
         """
+        if self._box is not None:
+            y = self.retract(y)
+            return (y,) + self.evaluate(y, need_grad)
         return self._evaluation.retract_evaluate(self, y, need_grad)
 
     def radial_crossing(self, u, n_march=48, max_doublings=40):
@@ -329,8 +356,16 @@ class Region:
         Marches along each ray on a grid, finds the first sign change of
         ``V(s u) - rho`` and refines it by bisection. Raises
         :class:`~roacert.exceptions.UnboundedLevelSetError` when ``V`` stays below
-        ``rho`` along a ray however far it is followed.
+        ``rho`` along a ray however far it is followed. With an ``"intersect"``
+        domain, the distance to the box's boundary where that comes first.
         """
+        s = self._level_crossing(u, n_march, max_doublings)
+        if self._box is not None:
+            with torch.no_grad():
+                s = torch.minimum(s, 1.0 / self._box.gauge(self.to_x(u)))
+        return s
+
+    def _level_crossing(self, u, n_march, max_doublings):
         rho = self.rho
         n = u.shape[0]
         with torch.no_grad():
@@ -404,8 +439,17 @@ class Region:
 
         Boundary: every point is moved along its ray onto ``{V = rho}``. Sublevel:
         points outside are moved onto the boundary, points too close to the origin
-        are pushed out to ``V = _FLOOR * rho``.
+        are pushed out to ``V = _FLOOR * rho``. With an ``"intersect"`` domain,
+        points outside the box are then scaled along their ray onto it.
         """
+        y = self._retract_level(y, n_newton)
+        if self._box is not None:
+            with torch.no_grad():
+                g = self._box.gauge(self.to_x(y))
+            y = y * torch.where(g > 1.0, 1.0 / g, torch.ones_like(g))[:, None]
+        return y
+
+    def _retract_level(self, y, n_newton):
         if self._evaluation.quadratic:
             s = self._radial_scale(self.value(y))
             return y if s is None else y * s[:, None]
@@ -548,6 +592,29 @@ class Region:
         x : ndarray of shape (dim,) or None
         """
         return _counterexample.escape_counterexample(self, states)
+
+    def failed_condition(self, x):
+        """Which condition the counterexample state ``x`` fails, in words.
+
+        :attr:`condition`, or the domain's constraint of an ``"intersect"`` region.
+        """
+        return _counterexample.failed_condition(self, x)
+
+    def contain_counterexample(self, generator=None):
+        """A state of the level's set outside the domain, or None (no domain: None).
+
+        See :func:`~roacert._region._domain.contain_counterexample`.
+        """
+        if self.domain is None:
+            return None
+        return contain_counterexample(self, generator)
+
+    def quadratic_form(self):
+        """``P`` of a candidate ``V = x^T P x`` (symmetrized), else None."""
+        P = _hook(self.V, "quadratic_form")
+        if P is None or P.shape != (self.dim, self.dim):
+            return None
+        return 0.5 * (P + P.T)
 
     @property
     def label(self):
