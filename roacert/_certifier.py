@@ -25,6 +25,7 @@ from sklearn.utils.validation import check_is_fitted
 from roacert._level_test import LevelTest
 from roacert._problem import check_block_count, device_of, dtype_of, prepare_problem
 from roacert._region import REGION_KINDS, Region
+from roacert._region._homogeneous import core_hint
 from roacert._result import STATUSES, LevelResult
 from roacert._search_run import SearchRun
 from roacert.sampling import LangevinSampler
@@ -290,8 +291,8 @@ class ROACertifier(BaseEstimator):
                 "V is not twice differentiable there), so no level can be certified: "
                 "the chains do not sample the core {V < 1e-6 rho}, and only the "
                 "linearization of a locally quadratic V covers it. fit returns 0 without "
-                "searching; certify_level can still reject a level by a counterexample.",
-                RuntimeWarning, stacklevel=3)
+                "searching; certify_level can still reject a level by a counterexample."
+                + core_hint(problem.linearization.degree), RuntimeWarning, stacklevel=3)
         return steps, problem
 
     def _certifiable(self, problem):

@@ -16,7 +16,9 @@ import torch
 from roacert._region import (
     Region,
     _hessian_at_origin,
+    degree_one_core,
     linearization_directions,
+    local_degree,
     preconditioner,
     resolve_dtype,
 )
@@ -204,6 +206,10 @@ class Linearization:
     directions : ndarray of shape (n_directions, dim) or None
         The linearization's stationary directions, the sampler's seed rays (None
         when the sampler does not ask for them).
+    degree : {1, 2} or None
+        V's local degree of homogeneity at the origin (declared or estimated);
+        for degree 1 the core is the logarithmic norm of ``A`` for ``V``'s local
+        norm (:mod:`roacert._region._homogeneous`).
     """
 
     A: np.ndarray
@@ -211,6 +217,7 @@ class Linearization:
     transform: np.ndarray | None
     core: tuple | None
     directions: np.ndarray | None
+    degree: int | None = None
 
     @classmethod
     def at_origin(cls, V, dim, A, *, device, precondition=True, seeded=False):
@@ -231,7 +238,15 @@ class Linearization:
         # top one: a lower bound of the supremum on every sublevel set (the chains
         # approach the origin only down to the core, and from outside)
         core, directions = None, None
-        if H is not None and np.all(np.isfinite(H)) and _definite_with_margin(
+        # V's local degree: a degree-1 V (the L1 form) has no Hessian there, and the
+        # core is its logarithmic norm (roacert._region._homogeneous)
+        degree = local_degree(V, dim, device=device)
+        if degree == 1:
+            core = degree_one_core(V, dim, A, device=device)
+            if core is not None and transform is not None:
+                core = (core[0], np.linalg.solve(transform, core[1]), core[2])
+            directions = linearization_directions(A, H, transform) if seeded else None
+        elif H is not None and np.all(np.isfinite(H)) and _definite_with_margin(
                 0.5 * (H + H.T), 0.0):
             values, vecs = linearization_directions(A, H, transform, return_values=True)
             core = ((float(values[0]), vecs[0], float(np.max(np.abs(values))))
@@ -239,12 +254,14 @@ class Linearization:
             directions = vecs if seeded else None
         elif seeded:
             directions = linearization_directions(A, H, transform)
-        return cls(A=A, H=H, transform=transform, core=core, directions=directions)
+        return cls(A=A, H=H, transform=transform, core=core, directions=directions,
+                   degree=degree)
 
     def geometry(self, system, V, kind, *, dtype, device):
         """The level-independent :class:`Region` (at level 1) of this linearization."""
         return Region(system, V, 1.0, kind=kind, transform=self.transform, dtype=dtype,
-                      device=device, directions=self.directions, core=self.core)
+                      device=device, directions=self.directions, core=self.core,
+                      degree=self.degree)
 
 
 @dataclass(frozen=True, eq=False)

@@ -49,12 +49,14 @@ projection, retraction, radial crossings, boundedness, core),
 :mod:`~roacert._region._evaluation` (the three evaluation paths, one chosen when a
 region is built), :mod:`~roacert._region._linearization` (Hessian at the origin,
 :func:`preconditioner`, :func:`linearization_directions`) and
-:mod:`~roacert._region._counterexample` (the float64 re-checks).
+:mod:`~roacert._region._counterexample` (the float64 re-checks) and
+:mod:`~roacert._region._homogeneous` (the core of a candidate of local degree 1).
 """
 
 from roacert._region._counterexample import CORE_RATE_RTOL
 from roacert._region._dtype import resolve_dtype
 from roacert._region._geometry import ON_BOUNDARY, REGION_KINDS, STRUCTURES, Region
+from roacert._region._homogeneous import degree_one_core, local_degree
 from roacert._region._linearization import (
     SPHERE_TOL,
     _hessian_at_origin,
@@ -64,4 +66,4 @@ from roacert._region._linearization import (
 
 __all__ = ["Region", "REGION_KINDS", "STRUCTURES", "linearization_directions",
            "preconditioner", "resolve_dtype", "CORE_RATE_RTOL", "ON_BOUNDARY", "SPHERE_TOL",
-           "_hessian_at_origin"]
+           "_hessian_at_origin", "degree_one_core", "local_degree"]

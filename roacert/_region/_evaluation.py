@@ -159,8 +159,9 @@ class AutogradEvaluation:
 
         One pass of ``V`` (no graph) finds the points that must move and scales
         them by the radial guess ``sqrt(target / V)`` (exact when ``V`` is
-        homogeneous of degree 2 along rays, as near the origin). The evaluation
-        at the guesses gives ``V`` there for free: rows that meet the target to
+        homogeneous of degree 2 along rays, as near the origin; ``target / V``
+        for a candidate of degree 1, :meth:`~roacert._region.Region.radial_guess`).
+        The evaluation at the guesses gives ``V`` there for free: rows that meet the target to
         the retraction's tolerance are done, which saves the Newton pass that
         :meth:`~roacert._region.Region.retract` would spend to confirm them; the
         rest are retracted from their original position by ``retract`` and
@@ -175,7 +176,7 @@ class AutogradEvaluation:
         y_in = y
         if torch.any(active):
             # to_x is linear: the states of the scaled points are the scaled states
-            scale = torch.where(active, torch.sqrt(
+            scale = torch.where(active, region.radial_guess(
                 target / v0.clamp(min=torch.finfo(region.dtype).tiny)), torch.ones_like(v0))
             y = y * scale[:, None]
             x = x * scale[:, None]

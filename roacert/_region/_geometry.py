@@ -80,6 +80,10 @@ class Region:
         largest magnitude of those values (``|rate|`` when left out), the unit of
         "positive beyond rounding" in :meth:`core_counterexample`. Only the
         ``"sublevel"`` kind uses it: its supremum is at least ``rate``.
+    degree : {2, 1}, default=2
+        V's local degree of homogeneity at the origin: the first guess of a
+        radial scaling to a value of ``V`` is ``sqrt(target / V)`` for 2 and
+        ``target / V`` for 1 (:meth:`radial_guess`).
 
     Attributes
     ----------
@@ -95,7 +99,7 @@ class Region:
 
     def __init__(self, system, V, rho, kind="sublevel", transform=None,
                  dtype=torch.float64, device="cpu", structure="auto", directions=None,
-                 core=None):
+                 core=None, degree=2):
         if kind not in REGION_KINDS:
             raise ValueError(f"region must be one of {REGION_KINDS}, got {kind!r}")
         if structure not in STRUCTURES:
@@ -109,6 +113,7 @@ class Region:
         self.dtype = resolve_dtype(dtype)
         self.device = torch.device(device)
         self.structure = structure
+        self.degree = 1 if degree == 1 else 2
         T = np.eye(self.dim) if transform is None else np.asarray(transform, dtype=float)
         if T.shape != (self.dim, self.dim) or not np.all(np.isfinite(T)):
             raise ValueError(f"transform must be a finite ({self.dim}, {self.dim}) matrix, "
@@ -169,7 +174,7 @@ class Region:
             self._reference = Region(self.system, self.V, self.rho, kind=self.kind,
                                      transform=self._T_np, dtype=torch.float64,
                                      device=self.device, structure="none",
-                                     directions=self._directions)
+                                     directions=self._directions, degree=self.degree)
         return self._reference
 
     def seed_directions(self):
@@ -294,6 +299,10 @@ class Region:
                              torch.where(outside, torch.full_like(v, rho), v))
         return torch.sqrt(target / v.clamp(min=tiny))
 
+    def radial_guess(self, ratio):
+        """The scale ``s`` with ``V(s y) = ratio V(y)``, ``V`` homogeneous of :attr:`degree`."""
+        return ratio if self.degree == 1 else torch.sqrt(ratio)
+
     def retract_evaluate(self, y, need_grad=True):
         """:meth:`retract` then :meth:`evaluate`, fused when the path allows it.
 
@@ -325,8 +334,8 @@ class Region:
             if self._evaluation.quadratic:
                 # V(s u) = s^2 V(u): the crossing is exact
                 return torch.sqrt(rho / v1)
-            # locally quadratic guess, then enlarge until every ray has crossed
-            s_hi = torch.sqrt(rho / v1) * 2.0
+            # locally homogeneous guess, then enlarge until every ray has crossed
+            s_hi = self.radial_guess(rho / v1) * 2.0
             for _ in range(max_doublings):
                 v_hi = self.V(self.to_x(u * s_hi[:, None]))
                 crossed = v_hi >= rho
@@ -397,7 +406,7 @@ class Region:
         ya = y[active]
         ta = target[active]
         va = v[active]
-        s = torch.sqrt(ta / va.clamp(min=torch.finfo(self.dtype).tiny))
+        s = self.radial_guess(ta / va.clamp(min=torch.finfo(self.dtype).tiny))
         todo = torch.arange(ya.shape[0], device=ya.device)
         for _ in range(n_newton):
             # one pass gives V and its gradient; converged rows leave the batch

@@ -311,6 +311,39 @@ class NeuralLyapunov(BaseEstimator, torch.nn.Module):
         return (z * z).sum(dim=-1) + (Mx * x).sum(dim=-1)
 
     @property
+    def homogeneity_degree(self):
+        """V's local degree at the origin: 2 (``norm="l2"``) or 1 (``norm="l1"``)."""
+        return 1 if self.norm == "l1" else 2
+
+    @property
+    def local_norm_matrix(self):
+        """``C = [J; eps I + R^T R]`` with ``V(x) = |C x|_1 + O(|x|^2)`` (``norm="l1"`` only).
+
+        ``phi(x) - phi(0) = J x + O(|x|^2)``, ``J`` the Jacobian of ``phi`` at 0
+        (autograd), so ``V`` is the polyhedral norm ``|C x|_1`` to first order:
+        the certifier covers the core with its logarithmic norm
+        (:doc:`/certificate`). With ``norm="l2"`` there is no such method
+        (``hasattr`` is False).
+
+        Returns
+        -------
+        local_norm_matrix : callable
+            Returns an ndarray of shape (n_outputs + dim, dim), float64.
+        """
+        if self.norm != "l1":
+            raise AttributeError("an l2 NeuralLyapunov is locally quadratic: it has a "
+                                 "Hessian at the origin, not a local norm")
+        return self._local_norm_l1
+
+    def _local_norm_l1(self):
+        R = self.R
+        x0 = torch.zeros(1, R.shape[1], dtype=R.dtype, device=R.device, requires_grad=True)
+        J = jacobian_rows(self.phi(x0).reshape(1, -1), x0)
+        with torch.no_grad():
+            C = torch.cat([J, self.gram_matrix()])
+        return C.detach().cpu().numpy().astype(np.float64)
+
+    @property
     def hessian_at_origin(self):
         """Hessian at the origin, ``2 (J^T J + eps I + R^T R)`` (``norm="l2"`` only).
 
