@@ -202,7 +202,9 @@ class Linearization:
         Where ``H`` is positive definite: the limit of ``Vdot / V`` at the origin
         along the linearization's top direction (a lower bound of the supremum on
         every sublevel set), that direction, and the largest such limit in
-        absolute value.
+        absolute value. For a ``V`` of local degree 1 with a declared local norm:
+        the logarithmic norm of ``A`` for it, a direction along which the limit
+        approaches it, and the largest vertex rate in absolute value.
     directions : ndarray of shape (n_directions, dim) or None
         The linearization's stationary directions, the sampler's seed rays (None
         when the sampler does not ask for them).

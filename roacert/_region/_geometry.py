@@ -78,7 +78,9 @@ class Region:
         when ``H``, the Hessian of ``V`` at the origin, is positive definite (and
         true: a wrong ``hessian_at_origin`` gives a wrong rate). ``scale`` is the
         largest magnitude of those values (``|rate|`` when left out), the unit of
-        "positive beyond rounding" in :meth:`core_counterexample`. Only the
+        "positive beyond rounding" in :meth:`core_counterexample`. For a ``V`` of
+        local degree 1, the logarithmic norm of the linearization for its local
+        norm (:func:`~roacert._region._homogeneous.log_norm`). Only the
         ``"sublevel"`` kind uses it: its supremum is at least ``rate``.
     degree : {2, 1}, default=2
         V's local degree of homogeneity at the origin: the first guess of a

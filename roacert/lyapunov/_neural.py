@@ -29,7 +29,9 @@ class NeuralLyapunov(BaseEstimator, torch.nn.Module):
     ``norm="l1"``: ``V(x) = |phi(x) - phi(0)|_1 + |(eps I + R^T R) x|_1``
     (the form of Yang et al., 2024), with ``phi`` a multilayer perceptron and
     ``R`` a trainable ``(r_rows, dim)`` matrix. ``V(0) = 0`` exactly, and
-    ``V(x) >= eps |x|^2`` (``l2``) or ``>= eps |x|_2`` (``l1``) away from it.
+    ``V(x) >= eps |x|^2`` (``l2``) or ``>= eps |x|_2`` (``l1``) away from it. The
+    ``l1`` form is locally the norm ``|C x|_1`` (:attr:`local_norm_matrix`), whose
+    logarithmic norm covers the core of a certificate (:doc:`/certificate`).
 
     Parameters
     ----------
@@ -335,10 +337,14 @@ class NeuralLyapunov(BaseEstimator, torch.nn.Module):
                                  "Hessian at the origin, not a local norm")
         return self._local_norm_l1
 
-    def _local_norm_l1(self):
+    def _phi_jacobian(self):
+        """The Jacobian of ``phi`` at the origin, ``(n_outputs, dim)`` (autograd)."""
         R = self.R
         x0 = torch.zeros(1, R.shape[1], dtype=R.dtype, device=R.device, requires_grad=True)
-        J = jacobian_rows(self.phi(x0).reshape(1, -1), x0)
+        return jacobian_rows(self.phi(x0).reshape(1, -1), x0)
+
+    def _local_norm_l1(self):
+        J = self._phi_jacobian()
         with torch.no_grad():
             C = torch.cat([J, self.gram_matrix()])
         return C.detach().cpu().numpy().astype(np.float64)
@@ -362,9 +368,7 @@ class NeuralLyapunov(BaseEstimator, torch.nn.Module):
         return self._hessian_l2
 
     def _hessian_l2(self):
-        R = self.R
-        x0 = torch.zeros(1, R.shape[1], dtype=R.dtype, device=R.device, requires_grad=True)
-        J = jacobian_rows(self.phi(x0).reshape(1, -1), x0)
+        J = self._phi_jacobian()
         with torch.no_grad():
             H = 2.0 * (J.T @ J + self.gram_matrix())
         return H.detach().cpu().numpy().astype(np.float64)
