@@ -16,6 +16,7 @@ import numpy as np
 from sklearn.base import clone
 
 from roacert._problem import chains_and_block, k_order
+from roacert._region._homogeneous import core_hint
 from roacert._result import LevelResult
 from roacert.exceptions import NonFiniteValueError, UnboundedLevelSetError
 from roacert.sampling._evidence import coverage_evidence
@@ -309,7 +310,8 @@ def _verdict(report, stats, bound, max_observed, region, confidence):
             "V's Hessian at the origin is not positive definite (or not available: "
             "V is not twice differentiable there), so nothing covers the core "
             "{V < 1e-6 rho} that the chains do not sample; the bound "
-            f"{bound:.4g} < 0 holds only outside it")
+            f"{bound:.4g} < 0 holds only outside it"
+            + ("." + core_hint(1) if region.degree == 1 else ""))
     return "certified", (
         f"upper bound {bound:.4g} < 0 at {confidence:g} ({report.bound_method}"
         + (", tied maxima: the monitored quantity is flat at its top" if report.atoms

@@ -177,7 +177,7 @@ def norm_vertices(C, subsets=None):
     m, n = C.shape
     if subsets is None:
         subsets = itertools.combinations(range(m), n - 1)
-    out = []
+    out, on = [], []
     for rows in subsets:
         if n == 1:
             v = np.ones(1)
@@ -187,14 +187,19 @@ def norm_vertices(C, subsets=None):
                 continue
             v = vt[-1]
         out.append(v)
+        on.append(list(rows))
     if not out:
         return np.empty((0, n)), np.empty((0, m), dtype=bool)
     V = np.asarray(out)
-    Cv = V @ C.T
-    V = V / np.abs(Cv).sum(axis=1, keepdims=True)
+    V = V / np.abs(V @ C.T).sum(axis=1, keepdims=True)
     Cv = V @ C.T
     scale = np.linalg.norm(C, axis=1)[None, :] * np.linalg.norm(V, axis=1)[:, None]
-    return V, np.abs(Cv) <= _ZERO_RTOL * scale
+    # the subset's own rows are zero whatever their rounding (their |c_i A v| then
+    # counts: never less than the signed term, so the rate errs upwards)
+    zero = np.abs(Cv) <= _ZERO_RTOL * scale
+    for k, rows in enumerate(on):
+        zero[k, rows] = True
+    return V, zero
 
 
 def _vertex_rates(A, C, vertices, zero):

@@ -185,3 +185,12 @@ def test_an_l1_neural_candidate_is_certified_and_validated():
     report = validate_certificate(cert, system, V, n_simulate=200, n_starts=8,
                                   random_state=0)
     assert report.passed, report
+
+
+def test_an_inconclusive_level_of_an_undeclared_degree_one_candidate_names_the_hook():
+    V = PolyhedralNorm(C_SQUARE)
+    cert = ROACertifier(sampler=LangevinSampler(n_chains=80, n_steps=10, n_polish_steps=10),
+                        random_state=0)
+    with pytest.warns(RuntimeWarning, match="no level can be certified"):
+        res = cert.certify_level(linear(A_STABLE), lambda x: V(x), 1.0)
+    assert res.status == "inconclusive" and "local_norm_matrix" in res.reason
