@@ -194,3 +194,17 @@ def test_an_inconclusive_level_of_an_undeclared_degree_one_candidate_names_the_h
     with pytest.warns(RuntimeWarning, match="no level can be certified"):
         res = cert.certify_level(linear(A_STABLE), lambda x: V(x), 1.0)
     assert res.status == "inconclusive" and "local_norm_matrix" in res.reason
+
+
+def test_the_program_is_an_upper_bound_strict_for_some_non_square_norms():
+    # C A = H C with mu_1(H) <= beta is sufficient for |C x|_1 to decay at rate
+    # beta, necessary for a square C only: for m > n the program's value can exceed
+    # the logarithmic norm (which sampling approaches, above)
+    gaps = []
+    for seed in range(30):
+        rng = np.random.RandomState(seed)
+        A, C = rng.standard_normal((4, 4)), rng.standard_normal((7, 4))
+        mu, bound = log_norm(A, C), log_norm_upper_bound(A, C)
+        assert bound >= mu - 1e-9
+        gaps.append((bound - mu) / abs(mu))
+    assert max(gaps) > 0.05
