@@ -260,13 +260,7 @@ def log_norm(A, C, return_direction=False, max_subsets=MAX_VERTEX_SUBSETS):
         Only with ``return_direction``.
     """
     A, C = np.asarray(A, dtype=float), np.asarray(C, dtype=float)
-    m, n = C.shape
-    exact = _subset_count(m, n) <= max_subsets
-    subsets = None
-    if not exact:
-        rng = np.random.RandomState(0)
-        subsets = (tuple(rng.choice(m, n - 1, replace=False)) for _ in range(max_subsets))
-    vertices, zero = norm_vertices(C, subsets)
+    vertices, zero, exact = _vertices_of(C, max_subsets)
     rates = _vertex_rates(A, C, vertices, zero)
     k = int(np.argmax(rates))
     mu = float(rates[k]) if exact else log_norm_upper_bound(A, C)
@@ -344,7 +338,7 @@ def _column_lp(A, C, diagonal_abs):
     return float(np.max(Hd.sum(axis=0)))
 
 
-def induced_norm(A, C, max_subsets=MAX_VERTEX_SUBSETS):
+def induced_norm(A, C, return_direction=False, max_subsets=MAX_VERTEX_SUBSETS):
     """The norm of ``x -> A x`` induced by ``n(x) = |C x|_1``: ``max n(A x) / n(x)``.
 
     For a map with ``V ~ n`` near the origin, ``(V(F(x)) - V(x)) / V(x)`` tends
@@ -352,7 +346,8 @@ def induced_norm(A, C, max_subsets=MAX_VERTEX_SUBSETS):
     ``n(A x)`` is convex, so the maximum over the unit ball is at a vertex:
     exact by :func:`norm_vertices`; beyond ``max_subsets`` row subsets, the
     smallest ``||H||_1`` (largest column sum of ``|H|``) over ``H C = C A``, an
-    upper bound by the argument of :func:`log_norm_upper_bound`.
+    upper bound by the argument of :func:`log_norm_upper_bound`, and the
+    direction the best of ``max_subsets`` random subsets.
 
     Parameters
     ----------
@@ -360,25 +355,48 @@ def induced_norm(A, C, max_subsets=MAX_VERTEX_SUBSETS):
         The Jacobian of the map at the origin.
     C : ndarray of shape (m, n)
         Full column rank.
+    return_direction : bool, default=False
+        Also return the unit maximising vertex direction (the limit is
+        continuous in the direction, so it is reached there) and the largest
+        ``|n(A v) - 1|`` over the vertices.
     max_subsets : int, default=MAX_VERTEX_SUBSETS
 
     Returns
     -------
     norm : float
+    direction : ndarray of shape (n,)
+        Only with ``return_direction``.
+    scale : float
+        Only with ``return_direction``.
     """
     A, C = np.asarray(A, dtype=float), np.asarray(C, dtype=float)
+    vertices, _, exact = _vertices_of(C, max_subsets)
+    values = np.abs(vertices @ (C @ A).T).sum(axis=1)
+    k = int(np.argmax(values))
+    norm = float(values[k]) if exact else _column_lp(A, C, diagonal_abs=True)
+    if not return_direction:
+        return norm
+    scale = max(float(np.max(np.abs(values - 1.0))), abs(norm - 1.0))
+    return norm, vertices[k] / np.linalg.norm(vertices[k]), scale
+
+
+def _vertices_of(C, max_subsets):
+    """``(vertices, zero, exact)``: all vertices, or those of ``max_subsets`` random subsets."""
     m, n = C.shape
-    if _subset_count(m, n) > max_subsets:
-        return _column_lp(A, C, diagonal_abs=True)
-    vertices, _ = norm_vertices(C)
-    return float(np.max(np.abs(vertices @ (C @ A).T).sum(axis=1)))
+    exact = _subset_count(m, n) <= max_subsets
+    subsets = None
+    if not exact:
+        rng = np.random.RandomState(0)
+        subsets = (tuple(rng.choice(m, n - 1, replace=False)) for _ in range(max_subsets))
+    return (*norm_vertices(C, subsets), exact)
 
 
-def degree_one_core(V, dim, A, device="cpu"):
+def degree_one_core(V, dim, A, device="cpu", discrete=False):
     """The core of a candidate of local degree 1: ``(rate, direction, scale)`` or None.
 
     With a declared ``V.local_norm_matrix()`` (checked by
-    :func:`checked_norm_matrix`): ``mu_n(A)`` (:func:`log_norm`), a unit direction
+    :func:`checked_norm_matrix`): ``mu_n(A)`` (:func:`log_norm`; for a map
+    ``||A||_n - 1``, :func:`induced_norm`), a unit direction
     (original coordinates) along which the limit of ``Vdot / V`` approaches it,
     and the largest magnitude of the vertices' rates. None without it: the local
     norm ``lim V(t u) / t`` could only be estimated, and the rate is not computed
@@ -391,6 +409,9 @@ def degree_one_core(V, dim, A, device="cpu"):
     A : ndarray of shape (dim, dim)
         The Jacobian of ``f`` at the origin.
     device : str or torch.device, default="cpu"
+    discrete : bool, default=False
+        Whether ``A`` is the Jacobian of a map (the monitored ratio is then
+        ``(V(F(x)) - V(x)) / V(x)``).
 
     Returns
     -------
@@ -399,4 +420,7 @@ def degree_one_core(V, dim, A, device="cpu"):
     if not callable(getattr(V, "local_norm_matrix", None)):
         return None
     C = checked_norm_matrix(V, dim, device=device)
+    if discrete:
+        norm, direction, scale = induced_norm(A, C, return_direction=True)
+        return norm - 1.0, direction, scale
     return log_norm(A, C, return_direction=True)

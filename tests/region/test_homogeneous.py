@@ -208,3 +208,27 @@ def test_the_program_is_an_upper_bound_strict_for_some_non_square_norms():
         assert bound >= mu - 1e-9
         gaps.append((bound - mu) / abs(mu))
     assert max(gaps) > 0.05
+
+
+def linear_map(A):
+    from roacert.systems import DiscreteSystem
+
+    At = torch.as_tensor(np.asarray(A, dtype=float).T)
+    return DiscreteSystem(lambda x: x @ At.to(x.dtype), dim=At.shape[0])
+
+
+@pytest.mark.parametrize("scale", [0.5, 1.5])
+def test_the_core_rate_of_a_linear_map_is_the_induced_norm_minus_one(scale):
+    # F(x) = A x with V = |C x|_1: (V(F(x)) - V(x)) / V(x) = n(A u) / n(u) - 1 on
+    # every ray, whose supremum is ||C A C^{-1}||_1 - 1 (the largest column sum)
+    A = scale * np.array([[0.5, 0.4], [-0.3, 0.6]])  # Schur for both scales
+    truth = np.abs(C_SQUARE @ A @ np.linalg.inv(C_SQUARE)).sum(axis=0).max() - 1.0
+    cert = ROACertifier(sampler=LangevinSampler(n_chains=80, n_steps=30, n_polish_steps=30),
+                        random_state=0)
+    res = cert.certify_level(linear_map(A), PolyhedralNorm(C_SQUARE), 1.0)
+    if truth < 0:
+        assert res.status == "certified" and res.tail["core_rate"] == pytest.approx(truth)
+        assert res.upper_bound >= truth
+    else:
+        assert res.status == "rejected" and "top direction" in res.reason
+        assert res.evidence["core_rate"] == pytest.approx(truth, rel=1e-12)
