@@ -304,7 +304,8 @@ class ROACertifier(BaseEstimator):
                 "V's Hessian at the origin is not positive definite (or not available: "
                 "V is not twice differentiable there), so no level can be certified: "
                 "the chains do not sample the core {V < 1e-6 rho}, and only the "
-                "linearization of a locally quadratic V covers it. fit returns 0 without "
+                "linearization of a locally quadratic V (or of one with a declared local "
+                "norm) covers it. fit returns 0 without "
                 "searching; certify_level can still reject a level by a counterexample."
                 + core_hint(problem.linearization.degree), RuntimeWarning, stacklevel=3)
         return steps, problem
