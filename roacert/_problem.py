@@ -17,7 +17,9 @@ from roacert._region import (
     Domain,
     Region,
     _hessian_at_origin,
+    degree_one_core,
     linearization_directions,
+    local_degree,
     preconditioner,
     resolve_dtype,
 )
@@ -204,9 +206,17 @@ class Linearization:
         the largest such limit in absolute value. The ratio is ``Vdot / V`` for a
         vector field (pencil ``(A^T P + P A, P)``) and ``(V(F(x)) - V(x)) / V(x)``
         for a map (pencil ``(A^T P A - P, P)``), with ``P = H / 2``.
+        For a ``V`` of local degree 1 with a declared local norm ``n``: the
+        logarithmic norm of ``A`` for ``n`` (a map: its induced norm minus 1), a
+        direction along which the limit approaches it, and the largest vertex
+        rate in absolute value.
     directions : ndarray of shape (n_directions, dim) or None
         The linearization's stationary directions, the sampler's seed rays (None
         when the sampler does not ask for them).
+    degree : {1, 2} or None
+        V's local degree of homogeneity at the origin (declared or estimated);
+        for degree 1 the core is the logarithmic norm of ``A`` for ``V``'s local
+        norm (:mod:`roacert._region._homogeneous`).
     """
 
     A: np.ndarray
@@ -214,6 +224,7 @@ class Linearization:
     transform: np.ndarray | None
     core: tuple | None
     directions: np.ndarray | None
+    degree: int | None = None
 
     @classmethod
     def at_origin(cls, V, dim, A, *, device, precondition=True, seeded=False,
@@ -238,7 +249,18 @@ class Linearization:
         # top one: a lower bound of the supremum on every sublevel set (the chains
         # approach the origin only down to the core, and from outside)
         core, directions = None, None
-        if H is not None and np.all(np.isfinite(H)) and _definite_with_margin(
+        # V's local degree: a degree-1 V (the L1 form) has no Hessian there, and the
+        # core is its logarithmic norm (roacert._region._homogeneous)
+        degree = local_degree(V, dim, device=device)
+        if degree == 1:
+            core = degree_one_core(V, dim, A, device=device, discrete=discrete)
+            if core is not None:
+                direction = (core[1] if transform is None
+                             else np.linalg.solve(transform, core[1]))
+                core = (core[0] + kappa, direction, max(core[2], kappa))
+            directions = (linearization_directions(A, H, transform, discrete=discrete)
+                          if seeded else None)
+        elif H is not None and np.all(np.isfinite(H)) and _definite_with_margin(
                 0.5 * (H + H.T), 0.0):
             values, vecs = linearization_directions(A, H, transform, return_values=True,
                                                     discrete=discrete)
@@ -248,14 +270,16 @@ class Linearization:
             directions = vecs if seeded else None
         elif seeded:
             directions = linearization_directions(A, H, transform, discrete=discrete)
-        return cls(A=A, H=H, transform=transform, core=core, directions=directions)
+        return cls(A=A, H=H, transform=transform, core=core, directions=directions,
+                   degree=degree)
 
     def geometry(self, system, V, kind, *, dtype, device, kappa=0.0, domain=None,
                  domain_mode="contain"):
         """The level-independent :class:`Region` (at level 1) of this linearization."""
         return Region(system, V, 1.0, kind=kind, transform=self.transform, dtype=dtype,
                       device=device, directions=self.directions, core=self.core,
-                      kappa=kappa, domain=domain, domain_mode=domain_mode)
+                      kappa=kappa, domain=domain, domain_mode=domain_mode,
+                      degree=self.degree)
 
 
 @dataclass(frozen=True, eq=False)

@@ -51,14 +51,16 @@ region is built), :mod:`~roacert._region._linearization` (Hessian at the origin,
 :func:`preconditioner`, :func:`linearization_directions`) and
 :mod:`~roacert._region._counterexample` (the float64 re-checks),
 :mod:`~roacert._region._decrease` (the monitored decrease of a vector field or a
-map, with the margin ``kappa``) and :mod:`~roacert._region._domain` (state
-constraints: the domain's geometry and containment).
+map, with the margin ``kappa``), :mod:`~roacert._region._domain` (state
+constraints: the domain's geometry and containment) and
+:mod:`~roacert._region._homogeneous` (the core of a candidate of local degree 1).
 """
 
 from roacert._region._counterexample import CORE_RATE_RTOL
 from roacert._region._domain import DOMAIN_MODES, Domain
 from roacert._region._dtype import resolve_dtype
 from roacert._region._geometry import ON_BOUNDARY, REGION_KINDS, STRUCTURES, Region
+from roacert._region._homogeneous import degree_one_core, local_degree
 from roacert._region._linearization import (
     SPHERE_TOL,
     _hessian_at_origin,
@@ -68,4 +70,5 @@ from roacert._region._linearization import (
 
 __all__ = ["Region", "REGION_KINDS", "STRUCTURES", "linearization_directions",
            "preconditioner", "resolve_dtype", "CORE_RATE_RTOL", "ON_BOUNDARY", "SPHERE_TOL",
-           "_hessian_at_origin", "Domain", "DOMAIN_MODES"]
+           "_hessian_at_origin", "Domain", "DOMAIN_MODES", "degree_one_core",
+           "local_degree"]
