@@ -22,7 +22,8 @@ from roacert.sampling._evidence import coverage_evidence
 from roacert.sampling._langevin import merge_samples
 from roacert.tail._base import TailReport
 
-__all__ = ["ErrorBudget", "split_error_budget", "look_sizes", "LevelTest", "decide"]
+__all__ = ["ErrorBudget", "split_error_budget", "look_sizes", "LevelTest", "decide",
+           "min_detectable_share", "chains_for_share"]
 
 # "auto" looks: two looks from this dimension up (below it a step costs about the
 # same for a quarter of the chains as for all of them, so a first look saves nothing)
@@ -31,6 +32,61 @@ _AUTO_LOOKS_MIN_DIM = 50
 _TIE_RTOL = 1e-12
 # the fewest block maxima a look (other than the last) must give the tail fit
 _MIN_LOOK_BLOCKS = 10
+# with exploration: the rounds of a level whose evidence is not saturated (each
+# round a fresh exploration and CHAIN_GROWTH times the chains of the one before),
+# sharing the level's error budget by the union bound
+_ROUNDS = 2
+_CHAIN_GROWTH = 4
+# an exploration value above every certification chain's by more than this share
+# of the monitored value's spread is a top basin the chains did not saturate
+_EXPLORE_TOL = 1e-3
+
+
+def min_detectable_share(n_chains, confidence):
+    """The smallest basin share ``n_chains`` i.i.d. chains reach with probability ``confidence``.
+
+    A basin holding a share ``p`` of the start law is missed by all ``n`` chains with
+    probability ``(1 - p)^n``; it is found with probability at least
+    ``confidence`` when ``p >= 1 - (1 - confidence)^(1 / n)``.
+
+    Parameters
+    ----------
+    n_chains : int
+    confidence : float
+
+    Returns
+    -------
+    share : float
+
+    Examples
+    --------
+    >>> from roacert._level_test import min_detectable_share
+    >>> round(min_detectable_share(1024, 0.99), 5)
+    0.0045
+    """
+    n = max(int(n_chains), 1)
+    return float(-np.expm1(np.log1p(-float(confidence)) / n))
+
+
+def chains_for_share(share, confidence):
+    """The fewest chains whose :func:`min_detectable_share` is at most ``share``.
+
+    Parameters
+    ----------
+    share : float in (0, 1)
+    confidence : float in (0, 1)
+
+    Returns
+    -------
+    n_chains : int
+
+    Examples
+    --------
+    >>> from roacert._level_test import chains_for_share
+    >>> chains_for_share(1e-3, 0.99)
+    4603
+    """
+    return int(np.ceil(np.log1p(-float(confidence)) / np.log1p(-float(share))))
 
 
 @dataclass(frozen=True)
@@ -134,7 +190,12 @@ class LevelTest:
     def __init__(self, sampler, blocks, tail, geometry, *, kind, looks):
         self.sampler, self.blocks, self.tail = sampler, blocks, tail
         self.geometry, self.kind = geometry, kind
+        self.looks = looks
         self.sizes = look_sizes(looks, sampler, geometry.dim, blocks, tail)
+        # a sampler with an exploration phase (LangevinSampler(explore=...)): the
+        # level is explored once per round and its evidence acts (_explored_rounds)
+        self.explores = getattr(sampler, "explore", None) is not None and hasattr(
+            sampler, "explore_level")
 
     def __call__(self, rho, seed, stage, warm=None, tests=1):
         """Test level ``rho``: ``(LevelResult, chain states)``.
@@ -147,7 +208,8 @@ class LevelTest:
         t0 = time.perf_counter()
         region = self.geometry.at_level(rho)
         stated = self.tail.get_params()["confidence"]
-        budget = split_error_budget(stated, tests, 1 if self.sizes is None
+        rounds = _ROUNDS if self.explores else 1
+        budget = split_error_budget(stated, tests * rounds, 1 if self.sizes is None
                                     else len(self.sizes))
         common = dict(rho=float(rho), confidence=stated, region=self.kind, seed=int(seed),
                       stage=stage)
@@ -164,9 +226,13 @@ class LevelTest:
                 evidence={"core_rate": region.core_rate}, **common)
             res.time_s = time.perf_counter() - t0
             return res, np.empty((0, region.dim))
+        kwargs = {} if warm is None else {"warm_start": warm}
         try:
-            res, states = self._looks(region, seed, budget, common,
-                                      {} if warm is None else {"warm_start": warm})
+            if self.explores:
+                res, states = self._explored_rounds(region, seed, stated, tests, common,
+                                                    kwargs)
+            else:
+                res, states = self._looks(region, seed, budget, common, kwargs)
         except (UnboundedLevelSetError, NonFiniteValueError) as exc:
             # a state of the level where f or V is not finite, or a ray along which
             # V stays below rho: no statement about this level (nor any larger one,
@@ -177,27 +243,87 @@ class LevelTest:
                 evidence={"error": type(exc).__name__}, **common)
             states = np.empty((0, region.dim))
         else:
-            res.tail.update(budget.test_entries())
+            if not self.explores:
+                res.tail.update(budget.test_entries())
+            n_chains = res.evidence.get("n_chains", 0)
+            res.evidence["min_detectable_share"] = (
+                min_detectable_share(n_chains, stated) if n_chains else np.nan)
         res.time_s = time.perf_counter() - t0
         res.evidence["warm_started"] = warm is not None
         return res, states
 
-    def _looks(self, region, seed, budget, common, kwargs):
+    def _explored_rounds(self, region, seed, stated, tests, common, kwargs):
+        """Explore, sample and decide; another round while the evidence is thin.
+
+        Each round explores the level afresh (:meth:`LangevinSampler.explore_level
+        <roacert.LangevinSampler.explore_level>`) and runs ``_CHAIN_GROWTH`` times
+        the chains of the round before; a certificate whose evidence is not
+        saturated (:func:`~roacert.sampling._evidence.saturation_reasons`) starts the
+        next round, and after the last one the level is inconclusive with those
+        reasons. The ``_ROUNDS`` rounds share the test's error budget by the union
+        bound (see :func:`split_error_budget`), so the data-dependent choice to
+        spend more keeps the stated confidence.
+        """
+        from roacert.sampling._evidence import saturation_reasons
+
+        seeds = np.random.RandomState(seed).randint(np.iinfo(np.int32).max,
+                                                    size=2 * _ROUNDS)
+        for r in range(_ROUNDS):
+            sampler = self.sampler
+            if r:
+                sampler = clone(sampler).set_params(
+                    n_chains=int(sampler.n_chains) * _CHAIN_GROWTH ** r)
+            sizes = look_sizes(self.looks, sampler, region.dim, self.blocks, self.tail)
+            budget = split_error_budget(stated, tests * _ROUNDS,
+                                        1 if sizes is None else len(sizes))
+            exploration = sampler.explore_level(region, int(seeds[2 * r + 1]))
+            entries = {"explore_max": exploration.max_value, "explore_round": r + 1,
+                       "explore_time_s": exploration.time_s,
+                       "explore_stages": len(exploration.levels)}
+            if exploration.counterexample is not None:
+                x = exploration.counterexample
+                res = LevelResult(
+                    status="rejected", upper_bound=np.nan, counterexample=x,
+                    max_observed=region.monitored_at(x),
+                    reason="counterexample found by the exploration phase: a state with "
+                           "V <= rho and Vdot >= 0", evidence=entries, **common)
+                return res, exploration.states
+            res, states = self._looks(region, int(seeds[2 * r]), budget, common,
+                                      dict(kwargs, exploration=exploration), sampler, sizes)
+            res.tail.update(budget.test_entries())
+            res.tail["n_rounds"] = _ROUNDS
+            res.evidence.update(entries)
+            if res.status != "certified":
+                return res, states
+            q_scale = res.evidence.get("q_scale", 0.0)
+            reasons = saturation_reasons(res.evidence, exploration.max_value,
+                                         res.max_observed, q_scale, _EXPLORE_TOL,
+                                         n_blocks=res.tail.get("n_blocks"))
+            res.evidence["unsaturated"] = "; ".join(reasons)
+            if not reasons:
+                return res, states
+        res.status = "inconclusive"
+        res.reason = (f"the evidence is not saturated after {_ROUNDS} rounds of exploration "
+                      f"and sampling: {res.evidence['unsaturated']}")
+        return res, states
+
+    def _looks(self, region, seed, budget, common, kwargs, sampler=None, sizes=None):
         """Sample and decide, in one look or in the looks of ``sizes``."""
-        if self.sizes is None:
-            sample = clone(self.sampler).set_params(random_state=seed).sample(region,
-                                                                              **kwargs)
+        if sampler is None:
+            sampler, sizes = self.sampler, self.sizes
+        if sizes is None:
+            sample = clone(sampler).set_params(random_state=seed).sample(region, **kwargs)
             return decide(sample, region, self.blocks, self.tail, seed,
                           budget.look_confidence, common), sample.states
         # Sequential looks: the chains run in groups; after each group the bound of
         # all chains so far is computed at the look's confidence, and the level stops
         # at the first look that certifies (or at a counterexample)
         look_seeds = np.random.RandomState(seed).randint(np.iinfo(np.int32).max,
-                                                         size=len(self.sizes))
+                                                         size=len(sizes))
         parts, done = [], 0
-        for k, (size, look_seed) in enumerate(zip(self.sizes, look_seeds, strict=True)):
-            part = clone(self.sampler).set_params(n_chains=size - done,
-                                                  random_state=int(look_seed))
+        for k, (size, look_seed) in enumerate(zip(sizes, look_seeds, strict=True)):
+            part = clone(sampler).set_params(n_chains=size - done,
+                                             random_state=int(look_seed))
             parts.append(part.sample(region, **kwargs))
             done = size
             sample = merge_samples(parts)
@@ -205,7 +331,7 @@ class LevelTest:
                          budget.look_confidence, common)
             res.tail.update(budget.look_entries(k + 1))
             res.evidence["look"] = k + 1
-            if res.status != "inconclusive" or k + 1 == len(self.sizes):
+            if res.status != "inconclusive" or k + 1 == len(sizes):
                 break
         return res, sample.states
 

@@ -12,6 +12,17 @@ Rotated separable cubic systems with ``V = |x|^2``
     ``{V = rho}`` is ``2 max_i(b_i rho^2 - a_i rho)`` (at a coordinate vertex of the
     rotated frame), the supremum of ``Vdot / V`` on ``{0 < V <= rho}`` is
     ``2 max_i(b_i rho - a_i)``, and the exact largest level is ``min_i a_i / b_i``.
+
+Rotated separable systems of mixed powers with ``V = |x|^2`` (the hard cases)
+    :class:`SeparablePower` generalises the cubic to ``dy_i/dt = -a_i y_i +
+    b_i y_i^(2 m_i - 1)``; the same convexity argument gives the exact answers
+    (:meth:`SeparablePowerCase.exact`). A high power ``m_i`` makes the vertex of
+    axis ``i`` a *sharp* peak of ``Vdot / V`` on the level set: its basin, for
+    chains that climb ``Vdot / V`` from a uniform start, is a share of the
+    directions that falls exponentially with the dimension, while it widens at
+    large levels (the term grows like ``rho^(m_i - 1)``).
+    :func:`sharp_peak_case`, :func:`peak_widths_case` and
+    :func:`misleading_rays_case` build the three families of the audit suite.
 """
 
 from __future__ import annotations
@@ -26,12 +37,19 @@ from sklearn.utils import check_random_state
 
 from roacert.lyapunov import QuadraticLyapunov
 from roacert.systems import LinearSystem, SeparableCubic
+from roacert.systems._base import _TensorCache
+from roacert.systems._separable import _haar_orthogonal
 
 __all__ = [
     "LinearQuadraticCase",
     "linear_quadratic_case",
     "SeparableCubicCase",
     "separable_cubic_case",
+    "SeparablePower",
+    "SeparablePowerCase",
+    "sharp_peak_case",
+    "peak_widths_case",
+    "misleading_rays_case",
     "pencil_max",
     "load_vdp_reference",
     "van_der_pol_roa_area",
@@ -212,6 +230,255 @@ def separable_cubic_case(n, random_state=None, **kwargs):
     V = QuadraticLyapunov(np.eye(n))
     return SeparableCubicCase(system=system, V=V,
                               rho_star=float(np.min(system.a / system.b)))
+
+
+class SeparablePower:
+    """``x = U y`` with ``dy_i/dt = -a_i y_i + b_i y_i^(2 m_i - 1)``: mixed powers, exact answer.
+
+    Parameters
+    ----------
+    a : array-like of shape (dim,)
+        Linear decay rates, all positive.
+    b : array-like of shape (dim,)
+        Coefficients of the destabilising terms, all positive.
+    m : array-like of int of shape (dim,)
+        Powers, all at least 2 (``m_i = 2`` is the cubic term of
+        :class:`~roacert.systems.SeparableCubic`).
+    U : array-like of shape (dim, dim), default=None
+        Orthogonal rotation; ``None`` is the identity.
+
+    Attributes
+    ----------
+    dim : int
+    a, b, m, U : ndarray
+
+    Notes
+    -----
+    With ``V(x) = |x|^2 = |y|^2`` and ``s_i = y_i^2 >= 0``,
+
+    ``Vdot = 2 sum_i (-a_i s_i + b_i s_i^(m_i))``,
+
+    a sum of convex functions of single coordinates (``m_i >= 2``, ``b_i > 0``), so
+    a convex function of ``s``. On ``{V = r}`` the vector ``s`` ranges over the
+    simplex ``{s >= 0, sum(s) = r}``, whose extreme points are the vertices
+    ``s = r e_i``; a convex function attains its maximum over a polytope at an
+    extreme point, hence ``max_{V = r} Vdot = 2 max_i (b_i r^(m_i) - a_i r)`` and
+    ``max_{V = r} Vdot / V = 2 max_i (b_i r^(m_i - 1) - a_i)``. Each term is
+    increasing in ``r``, so the supremum of ``Vdot / V`` on ``{0 < V <= rho}`` is
+    its value at ``r = rho``. It is negative exactly when ``b_i rho^(m_i - 1) < a_i``
+    for every ``i``: the exact largest level is
+    ``rho* = min_i (a_i / b_i)^(1 / (m_i - 1))``, and at every level above it the
+    vertex of the minimising axis (both signs) has ``Vdot > 0``.
+    """
+
+    time = "continuous"
+
+    def __init__(self, a, b, m, U=None):
+        a = np.asarray(a, dtype=np.float64).ravel()
+        b = np.asarray(b, dtype=np.float64).ravel()
+        m = np.asarray(m).ravel()
+        if not (a.shape == b.shape == m.shape) or a.size == 0:
+            raise ValueError(f"a, b and m must have the same length >= 1, got {a.shape}, "
+                             f"{b.shape}, {m.shape}.")
+        if np.any(a <= 0) or np.any(b <= 0) or not np.all(np.isfinite(a * b)):
+            raise ValueError("a and b must be finite and positive.")
+        if np.any(m != np.round(m)) or np.any(m < 2):
+            raise ValueError(f"the powers m must be integers >= 2, got {m}.")
+        n = a.size
+        U = np.eye(n) if U is None else np.asarray(U, dtype=np.float64)
+        if U.shape != (n, n) or not np.allclose(U.T @ U, np.eye(n), atol=1e-10):
+            raise ValueError(f"U must be an orthogonal ({n}, {n}) matrix.")
+        self.dim = int(n)
+        self._a, self._b, self._U = _TensorCache(a), _TensorCache(b), _TensorCache(U)
+        self._e = _TensorCache(2 * m.astype(np.float64) - 1)
+
+    a = property(lambda self: self._a.array, doc="Linear decay rates.")
+    b = property(lambda self: self._b.array, doc="Coefficients of the power terms.")
+    m = property(lambda self: ((self._e.array + 1) / 2).astype(int), doc="Powers.")
+    U = property(lambda self: self._U.array, doc="Rotation ``x = U y``.")
+
+    def __call__(self, x):
+        U = self._U.get(x)
+        y = x @ U
+        dy = -self._a.get(x) * y + self._b.get(x) * y * (y * y) ** ((self._e.get(x) - 1) / 2)
+        return dy @ U.T
+
+    def __repr__(self):
+        return f"SeparablePower(dim={self.dim}, powers={sorted(set(self.m.tolist()))})"
+
+
+@dataclass
+class SeparablePowerCase:
+    """A :class:`SeparablePower` system, ``V = |x|^2`` and the exact answers.
+
+    Attributes
+    ----------
+    system : SeparablePower
+    V : QuadraticLyapunov
+        ``V(x) = x^T x``.
+    rho_star : float
+        Exact largest certifiable level ``min_i (a_i / b_i)^(1 / (m_i - 1))``.
+    peak : ndarray of shape (dim,)
+        Unit direction (original coordinates) of the global peak: the axis that
+        attains ``rho_star``; ``-peak`` is a peak of the same height.
+    """
+
+    system: SeparablePower
+    V: QuadraticLyapunov
+    rho_star: float
+    peak: np.ndarray
+
+    def exact(self, region, rho):
+        """Exact supremum of the monitored quantity at level ``rho``.
+
+        Parameters
+        ----------
+        region : {"sublevel", "boundary"}
+            ``"sublevel"``: ``2 max_i(b_i rho^(m_i - 1) - a_i)``; ``"boundary"``:
+            ``2 max_i(b_i rho^(m_i) - a_i rho)`` (see :class:`SeparablePower`).
+        rho : float
+
+        Returns
+        -------
+        value : float
+            Negative exactly when ``rho < rho_star``.
+        """
+        _check_region(region)
+        a, b, m = self.system.a, self.system.b, self.system.m
+        ratio = 2.0 * np.max(b * float(rho) ** (m - 1) - a)
+        return float(ratio if region == "sublevel" else rho * ratio)
+
+    def on_peak(self, states, cos=0.9):
+        """Whether each state points at the global peak (``|cos| > cos``).
+
+        Parameters
+        ----------
+        states : array-like of shape (n, dim)
+        cos : float, default=0.9
+
+        Returns
+        -------
+        mask : ndarray of bool of shape (n,)
+        """
+        X = np.asarray(states, dtype=float)
+        norms = np.maximum(np.linalg.norm(X, axis=1), 1e-300)
+        return np.abs(X @ self.peak) / norms > cos
+
+
+def _power_case(a, m, levels, rng):
+    """The case of axis levels ``levels`` (``b_i = a_i / levels_i^(m_i - 1)``)."""
+    a, m, levels = (np.asarray(v, dtype=float) for v in (a, m, levels))
+    n = a.size
+    U = _haar_orthogonal(n, rng)
+    system = SeparablePower(a, a / levels ** (m - 1), m.astype(int), U=U)
+    top = int(np.argmin(levels))
+    return SeparablePowerCase(system=system, V=QuadraticLyapunov(np.eye(n)),
+                              rho_star=float(levels[top]), peak=U[:, top].copy())
+
+
+def sharp_peak_case(n, random_state=None, order=4, gap=1.12, rho_star=1.0):
+    """One sharp peak of higher order among broad cubic ones, isotropic linear part.
+
+    ``a = 1`` on every axis, so the linearization ``-I`` ranks no direction above
+    another and its rays carry no information. One axis (at random) has the power
+    ``order`` and the level ``rho_star``: its vertex is the global peak of
+    ``Vdot / V``. The others are cubic (``m = 2``) with levels uniform in
+    ``[gap, 2 gap] rho_star``: broad, lower peaks. A certificate of a level in
+    ``(rho_star, gap rho_star)`` is false, and the broad peaks alone give no hint.
+
+    Parameters
+    ----------
+    n : int
+        State dimension.
+    random_state : None, int or numpy.random.RandomState, default=None
+        Seeds the levels, the sharp axis and the rotation.
+    order : int, default=4
+        Power ``m`` of the sharp axis (``dy/dt = -y + b y^(2m - 1)``).
+    gap : float, default=1.12
+        Lowest level of the broad axes, relative to ``rho_star``.
+    rho_star : float, default=1.0
+
+    Returns
+    -------
+    case : SeparablePowerCase
+
+    Examples
+    --------
+    >>> from roacert.ground_truth import sharp_peak_case
+    >>> case = sharp_peak_case(10, random_state=0)
+    >>> case.rho_star, bool(case.exact("sublevel", 1.05) > 0)
+    (1.0, True)
+    """
+    rng = check_random_state(random_state)
+    levels = rng.uniform(gap, 2.0 * gap, size=n) * rho_star
+    m = np.full(n, 2)
+    top = rng.randint(n)
+    levels[top], m[top] = rho_star, int(order)
+    return _power_case(np.ones(n), m, levels, rng)
+
+
+def peak_widths_case(n, random_state=None, orders=(2, 3, 4, 5, 6), gap=1.06, rho_star=1.0):
+    """Peaks of different widths: one axis per power in ``orders``, the sharpest highest.
+
+    ``a = 1`` on every axis. The axis of the largest power has the level
+    ``rho_star``; the other powers' axes have levels ``gap^k rho_star`` (the
+    ``k``-th sharpest at ``gap^k``), so the peaks get broader as they get
+    lower, and the remaining axes are cubic with levels uniform in
+    ``[gap^len(orders), 2 gap^len(orders)] rho_star``.
+
+    Parameters
+    ----------
+    n : int
+        State dimension, at least ``len(orders)``.
+    random_state : None, int or numpy.random.RandomState, default=None
+    orders : sequence of int, default=(2, 3, 4, 5, 6)
+    gap : float, default=1.06
+    rho_star : float, default=1.0
+
+    Returns
+    -------
+    case : SeparablePowerCase
+    """
+    rng = check_random_state(random_state)
+    orders = sorted((int(o) for o in orders), reverse=True)
+    if n < len(orders):
+        raise ValueError(f"n must be at least len(orders) = {len(orders)}, got {n}.")
+    k = len(orders)
+    levels = rng.uniform(gap ** k, 2.0 * gap ** k, size=n) * rho_star
+    m = np.full(n, 2)
+    axes = rng.permutation(n)[:k]
+    for j, (axis, order) in enumerate(zip(axes, orders, strict=True)):
+        levels[axis], m[axis] = rho_star * gap ** j, order
+    return _power_case(np.ones(n), m, levels, rng)
+
+
+def misleading_rays_case(n, random_state=None, order=4, gap=1.12, rho_star=1.0):
+    """The linearization's most dangerous rays point away from the global peak.
+
+    As :func:`sharp_peak_case`, but the linear rates differ: the broad cubic
+    axes have ``a`` uniform in ``[0.5, 1]`` (the linearization's slowest, most
+    dangerous directions, where the seeded starts go), the sharp axis ``a = 2``
+    (the fastest, ranked last by the linearization).
+
+    Parameters
+    ----------
+    n : int
+    random_state : None, int or numpy.random.RandomState, default=None
+    order : int, default=4
+    gap : float, default=1.12
+    rho_star : float, default=1.0
+
+    Returns
+    -------
+    case : SeparablePowerCase
+    """
+    rng = check_random_state(random_state)
+    levels = rng.uniform(gap, 2.0 * gap, size=n) * rho_star
+    a = rng.uniform(0.5, 1.0, size=n)
+    m = np.full(n, 2)
+    top = rng.randint(n)
+    levels[top], m[top], a[top] = rho_star, int(order), 2.0
+    return _power_case(a, m, levels, rng)
 
 
 def load_vdp_reference():

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-__all__ = ["coverage_evidence"]
+__all__ = ["coverage_evidence", "saturation_reasons"]
 
 # Thresholds of the human-readable warning (see `coverage_evidence`).
 MIN_CHAINS = 100
@@ -89,6 +89,7 @@ def coverage_evidence(sample, manifold_dim, rel_tol=1e-3, delta=1e-4, fitted_sha
         ``n_exceedances_pot`` raw chain values, ``nan`` when they are degenerate.
         ``xi_fitted``: ``fitted_shape`` or ``nan``.
         ``stopped_early``: sampling stopped at a counterexample.
+        ``q_scale``: the spread of the monitored quantity over the start points.
         ``warning``: a sentence when the evidence is thin, else ``""``.
 
     Notes
@@ -129,6 +130,7 @@ def coverage_evidence(sample, manifold_dim, rel_tol=1e-3, delta=1e-4, fitted_sha
         "n_exceedances_pot": int(k_pot),
         "xi_fitted": math.nan if fitted_shape is None else float(fitted_shape),
         "stopped_early": bool(stopped),
+        "q_scale": float(sample.diagnostics.get("q_scale", math.nan)),
     }
     warnings = []
     if stopped:
@@ -166,3 +168,54 @@ def coverage_evidence(sample, manifold_dim, rel_tol=1e-3, delta=1e-4, fitted_sha
             "up to the level: the sublevel set may not be star-shaped")
     evidence["warning"] = "; ".join(warnings)
     return evidence
+
+
+def saturation_reasons(evidence, explore_max, max_observed, q_scale, rel_tol=1e-3,
+                       n_blocks=None):
+    """Why a certified level's chains may not have saturated its landscape.
+
+    Read when the level was explored (``LangevinSampler(explore=...)``): each
+    reason makes the level test spend another round, and the level inconclusive
+    after the last.
+
+    Parameters
+    ----------
+    evidence : dict
+        :func:`coverage_evidence` of the certification chains.
+    explore_max : float
+        Largest value the exploration observed at the level.
+    max_observed : float
+        Largest value the certification chains observed.
+    q_scale : float
+        Spread of the monitored quantity over the start points.
+    rel_tol : float, default=1e-3
+        An exploration value above ``max_observed`` by more than ``rel_tol *
+        q_scale`` is a higher basin than any certification chain found.
+    n_blocks : int, default=None
+        Number of block maxima the bound reads (for the ``k`` of the top hits).
+
+    Returns
+    -------
+    reasons : list of str
+        Empty when the evidence is saturated: the exploration found nothing above
+        the certification chains, at least ``k`` chains reached the highest maximum
+        (``k`` the block maxima the default bound reads) and the Good-Turing unseen
+        mass is at most ``MAX_UNSEEN_MASS``.
+    """
+    from roacert.tail._bounds import default_k
+
+    reasons = []
+    tol = rel_tol * max(float(q_scale), 1e-300) if np.isfinite(q_scale) else 0.0
+    if np.isfinite(explore_max) and explore_max > max_observed + tol:
+        reasons.append(
+            f"the exploration reached {explore_max:.6g}, above every certification "
+            f"chain's value (largest {max_observed:.6g}): the chains did not saturate "
+            "the top basin")
+    k_top = default_k(n_blocks) if n_blocks else MIN_TOP_HITS
+    if evidence.get("top_hits", 0) < k_top:
+        reasons.append(f"only {evidence.get('top_hits', 0)} chain(s) reached the highest "
+                       f"maximum (fewer than {k_top})")
+    if evidence.get("unseen_mass", 1.0) > MAX_UNSEEN_MASS:
+        reasons.append(f"Good-Turing unseen mass {evidence.get('unseen_mass', 1.0):.2f} > "
+                       f"{MAX_UNSEEN_MASS}: new maxima are still being found")
+    return reasons

@@ -17,6 +17,7 @@ from sklearn.utils._param_validation import Interval, StrOptions
 
 from roacert._region import resolve_dtype
 from roacert.sampling._chunk import Chunk
+from roacert.sampling._explore import explore_level
 from roacert.sampling._fused import linear_quadratic_langevin
 from roacert.sampling._noise import GaussianNoise
 from roacert.sampling._starts import (
@@ -171,6 +172,20 @@ class LangevinSampler(BaseEstimator):
         fixed mixture, so the chains stay i.i.d.
     n_warm_steps : int, default=75
         Langevin steps of a warm-started run (instead of ``n_steps``).
+    explore : {None, "continuation"}, default=None
+        An exploration phase run before the chains of a level
+        (:func:`~roacert.sampling._explore.explore_level`): ``explore_chains``
+        chains run at 100 times the level and are carried down to it through four
+        intermediate levels; a share ``explore_share`` of the chains then starts
+        from one of their end states, drawn uniformly with replacement. It reaches
+        peaks whose basins are thin at the level but wide further out (a
+        higher-order term of ``f``). Given the exploration, every chain draws its
+        start from the same fixed mixture, so the chains stay i.i.d.
+        (:doc:`/certificate`, "Where the chains start"). ``None``: no exploration.
+    explore_share : float in [0, 1], default=0.25
+        Share of the chains that start from the exploration's end states.
+    explore_chains : int, default=256
+        Chains of each stage of the exploration.
     n_seed_directions : int, default=32
         How many of the highest-ranked rays share the seeded chains.
     seed_spread : float, default=0.1
@@ -294,6 +309,9 @@ class LangevinSampler(BaseEstimator):
         "reseed_prob": [Interval(Real, 0, 1, closed="both")],
         "linearization_starts": [Interval(Real, 0, 1, closed="both")],
         "n_seed_directions": [Interval(Integral, 1, None, closed="left")],
+        "explore": [StrOptions({"continuation"}), None],
+        "explore_share": [Interval(Real, 0, 1, closed="both")],
+        "explore_chains": [Interval(Integral, 1, None, closed="left")],
         "warm_share": [Interval(Real, 0, 1, closed="both")],
         "n_warm_steps": [Interval(Integral, 0, None, closed="left")],
         "seed_spread": [Interval(Real, 0, None, closed="left")],
@@ -315,8 +333,8 @@ class LangevinSampler(BaseEstimator):
                  n_polish_steps=1000, polish_tol=1e-8, polish_momentum=0.95, grad_clip=10.0,
                  reseed_every=None, reseed_prob=0.1, linearization_starts=0.25,
                  n_seed_directions=32, seed_spread=0.1, warm_share=0.5, n_warm_steps=75,
-                 dither="auto", precondition=True, dtype="float64",
-                 device="cpu", chunk_size="auto", memory_budget="auto", n_jobs=None,
+                 explore=None, explore_share=0.25, explore_chains=256, dither="auto",
+                 precondition=True, dtype="float64", device="cpu", chunk_size="auto", memory_budget="auto", n_jobs=None,
                  random_state=None):
         self.n_chains = n_chains
         self.n_steps = n_steps
@@ -333,6 +351,9 @@ class LangevinSampler(BaseEstimator):
         self.seed_spread = seed_spread
         self.warm_share = warm_share
         self.n_warm_steps = n_warm_steps
+        self.explore = explore
+        self.explore_share = explore_share
+        self.explore_chains = explore_chains
         self.dither = dither
         self.precondition = precondition
         self.dtype = dtype
@@ -390,7 +411,24 @@ class LangevinSampler(BaseEstimator):
             return int(torch.cuda.get_device_properties(device).total_memory) // 4
         return _CPU_MEMORY_BUDGET
 
-    def sample(self, region, *, stop_on_counterexample=True, warm_start=None):
+    def explore_level(self, region, random_state=None):
+        """The exploration of ``region``'s level (see ``explore``), or None when off.
+
+        Parameters
+        ----------
+        region : Region
+        random_state : int, RandomState instance or None, default=None
+
+        Returns
+        -------
+        exploration : Exploration or None
+        """
+        if self.explore is None:
+            return None
+        return explore_level(self, region, random_state, n_chains=self.explore_chains)
+
+    def sample(self, region, *, stop_on_counterexample=True, warm_start=None,
+               exploration=None):
         """Run all chains on ``region`` and return a :class:`SampleResult`.
 
         Parameters
@@ -403,6 +441,10 @@ class LangevinSampler(BaseEstimator):
             Chain states (original coordinates, shape ``(m, dim)``) of a run at
             level ``rho_previous``; a ``warm_share`` of the chains starts from them
             and the run has ``n_warm_steps`` Langevin steps.
+        exploration : Exploration or None, default=None
+            The level's exploration (:meth:`explore_level`), shared by several
+            calls on the same level; ``None`` runs it here when ``explore`` is on,
+            seeded from ``random_state``.
 
         Returns
         -------
@@ -427,7 +469,9 @@ class LangevinSampler(BaseEstimator):
         rng = check_random_state(self.random_state)
         seeds = rng.randint(np.iinfo(np.int32).max, size=len(sizes))
         stop = bool(stop_on_counterexample)
-        law = self._start_law(region, self.seed_rays(region), warm_start)
+        if exploration is None and self.explore is not None:
+            exploration = self.explore_level(region, int(rng.randint(np.iinfo(np.int32).max)))
+        law = self._start_law(region, self.seed_rays(region), warm_start, exploration)
         scales = pilot_scales(region, law, self.device)
         if len(sizes) == 1:
             chunks = [self._sample_chunk(copy.copy(region), sizes[0], int(seeds[0]), stop,
@@ -471,7 +515,7 @@ class LangevinSampler(BaseEstimator):
             return None
         return ranked_seed_rays(region, self.n_seed_directions)
 
-    def _start_law(self, region, rays=None, warm_start=None):
+    def _start_law(self, region, rays=None, warm_start=None, exploration=None):
         """The mixture the chains' starts are drawn from on ``region``.
 
         Parameters
@@ -481,14 +525,21 @@ class LangevinSampler(BaseEstimator):
             The seeded start rays (:meth:`seed_rays`).
         warm_start : tuple (states, rho_previous) or None, default=None
             As in :meth:`sample`; ignored when ``warm_share`` is 0.
+        exploration : Exploration or None, default=None
+            The level's exploration; its end states are the explored starts
+            (ignored when ``explore_share`` is 0).
 
         Returns
         -------
         StartLaw
         """
         warm = warm_points(region, warm_start) if self.warm_share else None
+        explored = None
+        if exploration is not None and self.explore_share:
+            explored = warm_points(region, exploration.warm_start())
         return StartLaw(rays, linearization_share=self.linearization_starts,
-                        spread=self.seed_spread, warm=warm, warm_share=self.warm_share)
+                        spread=self.seed_spread, warm=warm, warm_share=self.warm_share,
+                        explored=explored, explore_share=self.explore_share)
 
     def scales(self, region, rays=None):
         """The region's radius and the spread of the monitored value at its starts.

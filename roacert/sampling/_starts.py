@@ -8,7 +8,10 @@ so the chains stay independent and identically distributed:
 - otherwise a *seeded* start, with probability ``linearization_share``: a direction
   within a random angle of one of the linearisation's most dangerous rays
   (:func:`ranked_seed_rays`), at a uniform radius (:func:`starts_along`);
-- otherwise a *uniform* start in the region (:func:`uniform_starts`).
+- otherwise a *uniform* start in the region (:func:`uniform_starts`);
+- and, when the level was explored (:mod:`roacert.sampling._explore`), an
+  *explored* start with probability ``explore_share``, whatever the draw above:
+  one of the exploration's end states at the level.
 
 The step sizes and the dither are in units of the region's radius and of the
 spread of the monitored value at fresh starts (:func:`pilot_scales`), computed
@@ -115,27 +118,37 @@ class StartLaw:
         Warm points (:func:`warm_points`), drawn uniformly with replacement.
     warm_share : float, default=0.0
         Probability of a warm start when ``warm`` is given.
+    explored : torch.Tensor of shape (m, dim) or None, default=None
+        Whitened end states of the level's exploration, drawn uniformly with
+        replacement.
+    explore_share : float, default=0.0
+        Probability of an explored start when ``explored`` is given.
     """
 
     def __init__(self, rays=None, linearization_share=0.0, spread=0.0, warm=None,
-                 warm_share=0.0):
+                 warm_share=0.0, explored=None, explore_share=0.0):
         self.rays = rays
         self.linearization_share = linearization_share
         self.spread = spread
         self.warm = warm
         self.warm_share = warm_share
+        self.explored = explored
+        self.explore_share = explore_share
 
     def draw(self, region, n, generator):
-        """``n`` independent starts from the whole mixture (warm, seeded, uniform)."""
+        """``n`` independent starts from the whole mixture (explored, warm, seeded, uniform)."""
         y = self.fresh(region, n, generator)
-        if self.warm is not None:
+        for points, share in ((self.warm, self.warm_share),
+                              (self.explored, self.explore_share)):
+            if points is None:
+                continue
             pick = torch.rand(n, generator=generator, dtype=y.dtype, device=y.device)
-            pick = pick < float(self.warm_share)
+            pick = pick < float(share)
             k = int(pick.sum())
             if k:
-                idx = torch.randint(self.warm.shape[0], (k,), generator=generator,
+                idx = torch.randint(points.shape[0], (k,), generator=generator,
                                     device=y.device)
-                y[pick] = region.retract(self.warm[idx])
+                y[pick] = region.retract(points[idx])
         return y
 
     def fresh(self, region, n, generator):
