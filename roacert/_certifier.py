@@ -22,7 +22,7 @@ from sklearn.utils import check_random_state
 from sklearn.utils._param_validation import HasMethods, Interval, StrOptions
 from sklearn.utils.validation import check_is_fitted
 
-from roacert._level_test import LevelTest
+from roacert._level_test import LevelTest, chains_for_share
 from roacert._problem import check_block_count, device_of, dtype_of, prepare_problem
 from roacert._region import REGION_KINDS, Region
 from roacert._result import STATUSES, LevelResult
@@ -117,6 +117,13 @@ class ROACertifier(BaseEstimator):
         best states, so a warm level's coverage evidence (``top_hits``,
         ``unseen_mass``) looks better than the exploration was. Needs a sampler
         whose ``sample`` takes ``warm_start``.
+    min_basin_share : float in (0, 1) or None, default=None
+        Sets the sampler's ``n_chains`` to the fewest chains that reach, with
+        probability ``confidence``, a basin holding this share of the start law
+        (:func:`~roacert._level_test.chains_for_share`; 4603 for ``1e-3`` at 0.99).
+        Every level reports the share its own chains detect as
+        ``min_detectable_share`` (:doc:`/certificate`, "Basin reach"). ``None``
+        keeps the sampler's ``n_chains``.
     max_time : float or None, default=None
         Wall-time budget of :meth:`fit` in seconds. It is checked before each
         level after the first starts (a level in progress is finished); when it is
@@ -198,6 +205,7 @@ class ROACertifier(BaseEstimator):
         "confirm": ["boolean"],
         "warm_start": ["boolean"],
         "looks": [Interval(Integral, 1, None, closed="left"), StrOptions({"auto"})],
+        "min_basin_share": [Interval(Real, 0, 1, closed="neither"), None],
         "max_time": [Interval(Real, 0, None, closed="neither"), None],
         "random_state": ["random_state"],
         "verbose": [Interval(Integral, 0, None, closed="left"), "boolean"],
@@ -205,7 +213,8 @@ class ROACertifier(BaseEstimator):
 
     def __init__(self, *, sampler=None, block_maxima=None, tail_estimator=None, search=None,
                  confidence=None, region="sublevel", confirm=True, looks="auto",
-                 warm_start=False, max_time=None, random_state=None, verbose=0):
+                 warm_start=False, min_basin_share=None, max_time=None, random_state=None,
+                 verbose=0):
         self.sampler = sampler
         self.block_maxima = block_maxima
         self.tail_estimator = tail_estimator
@@ -215,6 +224,7 @@ class ROACertifier(BaseEstimator):
         self.confirm = confirm
         self.looks = looks
         self.warm_start = warm_start
+        self.min_basin_share = min_basin_share
         self.max_time = max_time
         self.random_state = random_state
         self.verbose = verbose
@@ -268,6 +278,9 @@ class ROACertifier(BaseEstimator):
                     f"{' and '.join(needed)} of its {name} at every level")
         if self.confidence is not None:
             steps.tail_estimator.set_params(confidence=self.confidence)
+        if self.min_basin_share is not None:
+            steps.sampler.set_params(n_chains=chains_for_share(
+                self.min_basin_share, steps.tail_estimator.get_params()["confidence"]))
         for step in steps:
             # a step's own parameter errors now, not after the first level's sampling
             if hasattr(step, "_parameter_constraints") and hasattr(step, "_validate_params"):

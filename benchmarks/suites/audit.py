@@ -26,8 +26,25 @@ bump-N (the hard case)
     angular radius is about ``w sqrt(2 ln A)``, a vanishing share of the sphere as the
     dimension grows, and the gradient of ``Vdot`` points at it only from nearby.
 
+sharp-N, widths-N, rays-N (sharp peaks; ``roacert.ground_truth``)
+    Rotated separable systems of mixed powers with ``V = |x|^2`` and an exact level
+    from convexity: ``sharp`` is one quartic peak among broad cubic ones with an
+    isotropic linear part (:func:`~roacert.ground_truth.sharp_peak_case`), ``widths``
+    peaks of powers 2 to 6, the sharpest highest
+    (:func:`~roacert.ground_truth.peak_widths_case`), ``rays`` a sharp peak on the
+    linearization's least dangerous axis
+    (:func:`~roacert.ground_truth.misleading_rays_case`). Each is seeded ``N``.
+
 For every false certificate the table says whether the coverage evidence of the
-certifying run (``history_`` column ``warning``) flagged it.
+certifying run (``history_`` column ``warning``) flagged it, or the level test
+reported it not saturated (``unsaturated``, with exploration).
+
+``--explore`` runs every fit with ``LangevinSampler(explore="continuation")``.
+``--level R`` tests the single level ``R`` times the exact one with
+:meth:`~roacert.ROACertifier.certify_level` instead of fitting (a false
+certificate is then any certificate, for ``R > 1``). ``--basins`` adds, for the
+sharp-peak families, the share of 1024 chains at 0.98 of the exact level that end
+on the global peak (``|cos| > 0.9`` with its axis), with and without exploration.
 
 Usage::
 
@@ -44,11 +61,18 @@ from scipy.optimize import brentq
 from benchmarks._metrics import emit
 from benchmarks.suites.coverage import clopper_pearson
 from roacert import LangevinSampler, ROACertifier
-from roacert.ground_truth import separable_cubic_case
+from roacert.ground_truth import (
+    misleading_rays_case,
+    peak_widths_case,
+    separable_cubic_case,
+    sharp_peak_case,
+)
 from roacert.lyapunov import QuadraticLyapunov
 from roacert.systems import VanDerPol
 
 RHO_VDP = 2.304478
+POWER_FAMILIES = {"sharp": sharp_peak_case, "widths": peak_widths_case,
+                  "rays": misleading_rays_case}
 
 
 class Bump:
@@ -95,26 +119,34 @@ def make_case(name):
         seed = int(rest[0][1:]) if rest else n
         case = separable_cubic_case(n, random_state=seed)
         return case.system, case.V, case.rho_star
+    if kind in POWER_FAMILIES:
+        case = POWER_FAMILIES[kind](n, random_state=n)
+        return case.system, case.V, case.rho_star
     if kind == "bump":
         system = Bump(n)
         return system, QuadraticLyapunov(np.eye(n)), system.exact_level()
     raise ValueError(name)
 
 
-def audit(name, runs, confidence, n_chains):
+def audit(name, runs, confidence, n_chains, explore=None, level=None):
     system, V, exact = make_case(name)
     false, flagged, levels, times = 0, 0, [], []
     for seed in range(runs):
-        cert = ROACertifier(sampler=LangevinSampler(n_chains=n_chains),
+        cert = ROACertifier(sampler=LangevinSampler(n_chains=n_chains, explore=explore),
                             confidence=confidence, random_state=seed)
         t0 = time.perf_counter()
-        cert.fit(system, V)
+        if level is None:
+            cert.fit(system, V)
+            rho, res = cert.certified_rho_, cert.certificate_
+        else:
+            res = cert.certify_level(system, V, level * exact, random_state=seed)
+            rho = level * exact if res.certified else 0.0
         times.append(time.perf_counter() - t0)
-        levels.append(cert.certified_rho_)
-        if cert.certified_rho_ > exact * (1 + 1e-9):
+        levels.append(rho)
+        if rho > exact * (1 + 1e-9):
             false += 1
-            warn = cert.certificate_.evidence.get("warning") if cert.certificate_ else None
-            flagged += bool(warn)
+            ev = res.evidence if res is not None else {}
+            flagged += bool(ev.get("warning") or ev.get("unsaturated"))
     lo, hi = clopper_pearson(false, runs)
     return dict(case=name, exact=exact, runs=runs, false=false, lo=lo, hi=hi,
                 nominal=1 - confidence, flagged=flagged,
@@ -123,12 +155,39 @@ def audit(name, runs, confidence, n_chains):
                 median_s=float(np.median(times)))
 
 
+def basin_shares(name, n_chains=1024, rel=0.98, seed=0):
+    """Share of chains ending on the global peak at ``rel`` times the exact level.
+
+    Returns ``(share without exploration, share with, seconds without, seconds with)``.
+    """
+    from roacert.sampling import Region, preconditioner
+
+    kind, n = name.split("-")[:2]
+    case = POWER_FAMILIES[kind](int(n), random_state=int(n))
+    region = Region(case.system, case.V, rel * case.rho_star,
+                    transform=preconditioner(case.V, int(n)))
+    out = []
+    for explore in (None, "continuation"):
+        t0 = time.perf_counter()
+        res = LangevinSampler(n_chains=n_chains, explore=explore, random_state=seed).sample(
+            region, stop_on_counterexample=False)
+        out.append((float(case.on_peak(res.states).mean()), time.perf_counter() - t0))
+    return out[0][0], out[1][0], out[0][1], out[1][1]
+
+
 def add_arguments(ap):
     ap.add_argument("--runs", type=int, default=30)
     ap.add_argument("--confidence", type=float, default=0.99)
     ap.add_argument("--n-chains", type=int, default=1024)
     ap.add_argument("--cases", nargs="+",
-                    default=["vdp-quad", "cubic-10", "bump-2", "bump-10"])
+                    default=["vdp-quad", "cubic-10", "bump-2", "bump-10", "sharp-10",
+                             "sharp-20", "widths-20", "rays-20"])
+    ap.add_argument("--explore", action="store_true",
+                    help='fit with LangevinSampler(explore="continuation")')
+    ap.add_argument("--level", type=float, default=None,
+                    help="certify_level at this multiple of the exact level instead of fit")
+    ap.add_argument("--basins", action="store_true",
+                    help="the global peak's share of the chains, sharp-peak families")
 
 
 QUICK = dict(runs=5)
@@ -136,12 +195,26 @@ QUICK = dict(runs=5)
 
 def run(args):
     runs = args.runs
-    print(f"audit: confidence {args.confidence} | chains {args.n_chains}")
+    explore = "continuation" if args.explore else None
+    print(f"audit: confidence {args.confidence} | chains {args.n_chains} | explore "
+          f"{explore} | " + ("fit" if args.level is None else
+                            f"certify_level at {args.level} x exact"))
+    if args.basins:
+        print("| case | peak share, no exploration | with | s without | s with |")
+        print("|---|---|---|---|---|")
+        for name in args.cases:
+            if name.split("-")[0] in POWER_FAMILIES:
+                p0, p1, t0, t1 = basin_shares(name, args.n_chains)
+                emit(f"peak share | {name}", p0)
+                emit(f"peak share explored | {name}", p1)
+                print(f"| {name} | {p0:.4f} | {p1:.4f} | {t0:.1f} | {t1:.1f} |", flush=True)
+    if not runs:
+        return
     print("| case | exact level | runs | false certificates | 95% CI | nominal rate | "
           "flagged by evidence | median level / exact | median fit s |")
     print("|---|---|---|---|---|---|---|---|---|")
     for name in args.cases:
-        r = audit(name, runs, args.confidence, args.n_chains)
+        r = audit(name, runs, args.confidence, args.n_chains, explore, args.level)
         emit(f"false certificates | {name}", r["false"])
         emit(f"median level / exact | {name}", r["median_share"])
         emit(f"median fit time | {name}", r["median_s"], "s")

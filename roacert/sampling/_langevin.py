@@ -334,8 +334,8 @@ class LangevinSampler(BaseEstimator):
                  reseed_every=None, reseed_prob=0.1, linearization_starts=0.25,
                  n_seed_directions=32, seed_spread=0.1, warm_share=0.5, n_warm_steps=75,
                  explore=None, explore_share=0.25, explore_chains=256, dither="auto",
-                 precondition=True, dtype="float64", device="cpu", chunk_size="auto", memory_budget="auto", n_jobs=None,
-                 random_state=None):
+                 precondition=True, dtype="float64", device="cpu", chunk_size="auto",
+                 memory_budget="auto", n_jobs=None, random_state=None):
         self.n_chains = n_chains
         self.n_steps = n_steps
         self.step_size = step_size
