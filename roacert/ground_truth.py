@@ -319,8 +319,10 @@ class SeparablePowerCase:
     rho_star : float
         Exact largest certifiable level ``min_i (a_i / b_i)^(1 / (m_i - 1))``.
     peak : ndarray of shape (dim,)
-        Unit direction (original coordinates) of the global peak: the axis that
-        attains ``rho_star``; ``-peak`` is a peak of the same height.
+        Unit direction (original coordinates) of the axis that attains
+        ``rho_star``: the global peak of ``Vdot / V`` at ``rho_star`` and above
+        (below it a broader vertex can be higher); ``-peak`` is a peak of the same
+        height.
     """
 
     system: SeparablePower

@@ -127,3 +127,29 @@ def test_exact_values_refuse_an_unknown_region():
         linear_quadratic_case(3, random_state=0).exact("Sublevel")
     with pytest.raises(ValueError, match="region"):
         separable_cubic_case(3, random_state=0).exact("nonsense", rho=2.0)
+
+
+@pytest.mark.parametrize("factory", ["sharp_peak_case", "peak_widths_case",
+                                     "misleading_rays_case"])
+def test_separable_power_exact_level(factory):
+    """The vertex value bounds every state's and is attained on the peak's axis from
+    the exact level up (below it another vertex can be higher)."""
+    import torch
+
+    from roacert import ground_truth
+
+    case = getattr(ground_truth, factory)(8, random_state=3)
+    for rho in (0.9 * case.rho_star, case.rho_star, 1.05 * case.rho_star):
+        x = torch.as_tensor(np.sqrt(rho) * case.peak)[None]
+        at_peak = float(2 * (x * case.system(x)).sum() / rho)
+        assert at_peak <= case.exact("sublevel", rho) + 1e-12
+        if rho >= case.rho_star:
+            assert at_peak == pytest.approx(case.exact("sublevel", rho), abs=1e-12)
+        X = torch.as_tensor(np.random.RandomState(0).standard_normal((4000, 8)))
+        r = rho * np.random.RandomState(1).uniform(0.01, 1.0, size=(4000, 1))
+        X = X / X.norm(dim=1, keepdim=True) * torch.as_tensor(np.sqrt(r))
+        ratio = 2 * (X * case.system(X)).sum(1) / (X ** 2).sum(1)
+        assert float(ratio.max()) <= case.exact("sublevel", rho) + 1e-12
+        assert case.exact("boundary", rho) == pytest.approx(rho * case.exact("sublevel", rho))
+    assert case.exact("sublevel", case.rho_star) == pytest.approx(0.0, abs=1e-12)
+    assert case.on_peak(case.peak[None])[0]

@@ -1,0 +1,93 @@
+"""The exploration phase: continuation from large levels, a start-law component only."""
+
+import numpy as np
+import pytest
+import torch
+from fast_settings import whitened_region
+
+from roacert import LangevinSampler, ROACertifier
+from roacert._level_test import chains_for_share, min_detectable_share
+from roacert.ground_truth import sharp_peak_case
+from roacert.sampling._explore import exploration_levels
+from roacert.sampling._starts import StartLaw
+
+FAST_EXPLORE = dict(n_chains=256, n_steps=40, n_polish_steps=50, explore="continuation",
+                    explore_chains=32)
+
+
+def test_exploration_levels_run_from_large_to_the_level():
+    levels = exploration_levels(2.0, 100.0, 4)
+    assert len(levels) == 5
+    np.testing.assert_allclose(levels, [200.0, 2.0 * 100 ** 0.75, 20.0, 2.0 * 100 ** 0.25,
+                                        2.0])
+
+
+def test_explored_component_of_the_start_law():
+    """With ``explore_share = 1`` every start is one of the explored points."""
+    case = sharp_peak_case(4, random_state=0)
+    region = whitened_region(case, rho=0.5)
+    points = torch.tensor([[0.3, 0.0, 0.0, 0.0], [0.0, -0.2, 0.0, 0.0]], dtype=torch.float64)
+    law = StartLaw(explored=points, explore_share=1.0)
+    y = law.draw(region, 50, torch.Generator().manual_seed(0))
+    dist = torch.cdist(y, points).min(dim=1).values
+    assert float(dist.max()) < 1e-12
+    law0 = StartLaw(explored=points, explore_share=0.0)
+    y0 = law0.draw(region, 50, torch.Generator().manual_seed(0))
+    assert float(torch.cdist(y0, points).min(dim=1).values.min()) > 1e-6
+
+
+def test_exploration_is_reproducible_and_off_by_default():
+    assert LangevinSampler().explore is None
+    case = sharp_peak_case(5, random_state=1)
+    region = whitened_region(case, rho=0.9)
+    a = LangevinSampler(random_state=3, **FAST_EXPLORE).sample(region)
+    b = LangevinSampler(random_state=3, **FAST_EXPLORE).sample(region)
+    np.testing.assert_array_equal(a.values, b.values)
+    assert LangevinSampler(**FAST_EXPLORE).explore_level(region, 0).levels[-1] == 0.9
+    assert LangevinSampler().explore_level(region, 0) is None
+
+
+def test_exploration_counterexample_rejects_a_level_above_the_exact_one():
+    case = sharp_peak_case(5, random_state=1)
+    cert = ROACertifier(sampler=LangevinSampler(**FAST_EXPLORE), random_state=0)
+    res = cert.certify_level(case.system, case.V, 1.05 * case.rho_star)
+    assert res.status == "rejected"
+    assert case.exact("sublevel", 1.05 * case.rho_star) > 0
+    assert res.counterexample is not None
+    x = np.asarray(res.counterexample)
+    assert x @ x <= 1.05 * case.rho_star * (1 + 1e-12)
+
+
+def test_min_detectable_share_and_chains_for_share_are_inverse():
+    for p in (1e-2, 1e-3, 1e-4):
+        n = chains_for_share(p, 0.99)
+        assert min_detectable_share(n, 0.99) <= p < min_detectable_share(n - 1, 0.99)
+    # 1 - (1 - p)^n >= confidence at the reported share
+    n = 1024
+    p = min_detectable_share(n, 0.99)
+    assert 1 - (1 - p) ** n == pytest.approx(0.99)
+
+
+def test_min_basin_share_sets_the_number_of_chains():
+    cert = ROACertifier(min_basin_share=1e-3, confidence=0.99)
+    assert cert._build_steps().sampler.n_chains == 4603
+    assert ROACertifier()._build_steps().sampler.n_chains == 1024
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("n", [20, 50])
+def test_exploration_reaches_the_sharp_peak(n):
+    """Without exploration no chain of 1024 at 0.98 of the exact level ends on the
+    quartic peak at N = 50 (a handful at N = 20); with it more than 5% do, and
+    ``certify_level`` at 1.03 of the exact level no longer certifies."""
+    case = sharp_peak_case(n, random_state=n)
+    region = whitened_region(case, rho=0.98 * case.rho_star)
+    off = LangevinSampler(random_state=0).sample(region, stop_on_counterexample=False)
+    on = LangevinSampler(explore="continuation", random_state=0).sample(
+        region, stop_on_counterexample=False)
+    assert case.on_peak(off.states).mean() < 0.01
+    assert case.on_peak(on.states).mean() > 0.05
+    res = ROACertifier(sampler=LangevinSampler(explore="continuation"),
+                       random_state=0).certify_level(case.system, case.V,
+                                                     1.03 * case.rho_star)
+    assert not res.certified
