@@ -187,7 +187,8 @@ class SeparableCubicCase:
         region : {"sublevel", "boundary"}
             ``"sublevel"``: ``sup Vdot / V`` on ``{0 < V <= rho}``, that is
             ``2 max_i(b_i rho - a_i)``; ``"boundary"``: ``max Vdot`` on
-            ``{V = rho}``, that is ``2 max_i(b_i rho^2 - a_i rho)``.
+            ``{V = rho}``, that is ``2 max_i(b_i rho^2 - a_i rho)`` (with
+            ``rho^(m_i - 1)`` and ``rho^(m_i)`` for a :class:`SeparablePower`).
         rho : float
 
         Returns
@@ -196,10 +197,10 @@ class SeparableCubicCase:
             Negative exactly when ``rho < rho_star``.
         """
         _check_region(region)
-        a, b = self.system.a, self.system.b
-        if region == "sublevel":
-            return float(2.0 * np.max(b * rho - a))
-        return float(2.0 * np.max(b * rho ** 2 - a * rho))
+        # the powers m_i of a SeparablePower (2: the cubic), see its Notes
+        a, b, m = self.system.a, self.system.b, getattr(self.system, "m", 2)
+        ratio = 2.0 * np.max(b * float(rho) ** (m - 1) - a)
+        return float(ratio if region == "sublevel" else rho * ratio)
 
 
 def separable_cubic_case(n, random_state=None, **kwargs):
@@ -308,16 +309,14 @@ class SeparablePower:
 
 
 @dataclass
-class SeparablePowerCase:
+class SeparablePowerCase(SeparableCubicCase):
     """A :class:`SeparablePower` system, ``V = |x|^2`` and the exact answers.
+
+    As :class:`SeparableCubicCase`; ``rho_star`` is
+    ``min_i (a_i / b_i)^(1 / (m_i - 1))``.
 
     Attributes
     ----------
-    system : SeparablePower
-    V : QuadraticLyapunov
-        ``V(x) = x^T x``.
-    rho_star : float
-        Exact largest certifiable level ``min_i (a_i / b_i)^(1 / (m_i - 1))``.
     peak : ndarray of shape (dim,)
         Unit direction (original coordinates) of the axis that attains
         ``rho_star``: the global peak of ``Vdot / V`` at ``rho_star`` and above
@@ -325,30 +324,7 @@ class SeparablePowerCase:
         height.
     """
 
-    system: SeparablePower
-    V: QuadraticLyapunov
-    rho_star: float
     peak: np.ndarray
-
-    def exact(self, region, rho):
-        """Exact supremum of the monitored quantity at level ``rho``.
-
-        Parameters
-        ----------
-        region : {"sublevel", "boundary"}
-            ``"sublevel"``: ``2 max_i(b_i rho^(m_i - 1) - a_i)``; ``"boundary"``:
-            ``2 max_i(b_i rho^(m_i) - a_i rho)`` (see :class:`SeparablePower`).
-        rho : float
-
-        Returns
-        -------
-        value : float
-            Negative exactly when ``rho < rho_star``.
-        """
-        _check_region(region)
-        a, b, m = self.system.a, self.system.b, self.system.m
-        ratio = 2.0 * np.max(b * float(rho) ** (m - 1) - a)
-        return float(ratio if region == "sublevel" else rho * ratio)
 
     def on_peak(self, states, cos=0.9):
         """Whether each state points at the global peak (``|cos| > cos``).
