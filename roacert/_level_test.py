@@ -196,6 +196,8 @@ class LevelTest:
         # level is explored once per round and its evidence acts (_explored_rounds)
         self.explores = getattr(sampler, "explore", None) is not None and hasattr(
             sampler, "explore_level")
+        # time.perf_counter() after which no further round starts (the fit's max_time)
+        self.deadline = None
 
     def __call__(self, rho, seed, stage, warm=None, tests=1):
         """Test level ``rho``: ``(LevelResult, chain states)``.
@@ -259,17 +261,22 @@ class LevelTest:
         <roacert.LangevinSampler.explore_level>`) and runs ``_CHAIN_GROWTH`` times
         the chains of the round before; a certificate whose evidence is not
         saturated (:func:`~roacert.sampling._evidence.saturation_reasons`) starts the
-        next round, and after the last one the level is inconclusive with those
-        reasons. The ``_ROUNDS`` rounds share the test's error budget by the union
-        bound (see :func:`split_error_budget`), so the data-dependent choice to
-        spend more keeps the stated confidence.
+        next round, and after the last one (or once ``deadline`` has passed) the
+        level is inconclusive with those reasons. The ``_ROUNDS`` rounds share the
+        test's error budget by the union bound (see :func:`split_error_budget`),
+        so the data-dependent choice to spend more keeps the stated confidence.
         """
         from roacert.sampling._evidence import saturation_reasons
 
         seeds = np.random.RandomState(seed).randint(np.iinfo(np.int32).max,
                                                     size=2 * _ROUNDS)
+        res = states = None
         for r in range(_ROUNDS):
             sampler = self.sampler
+            late = self.deadline is not None and time.perf_counter() >= self.deadline
+            if res is not None and late:
+                res.evidence["unsaturated"] += "; max_time spent before another round"
+                break
             if r:
                 sampler = clone(sampler).set_params(
                     n_chains=int(sampler.n_chains) * _CHAIN_GROWTH ** r)

@@ -55,6 +55,8 @@ class SearchRun:
         self.warm_start, self.max_time = warm_start, max_time
         self.t_start, self.verbose = t_start, verbose
         self.deadline = None if max_time is None else t_start + float(max_time)
+        if hasattr(level_test, "deadline"):
+            level_test.deadline = self.deadline  # no further round of a level after it
         self.warm_states, self.warm_rho = None, None
         self.stopped_reason, self.confirmed, self.out_of_time = "converged", False, False
 
