@@ -291,17 +291,22 @@ class SeparablePower:
             raise ValueError(f"U must be an orthogonal ({n}, {n}) matrix.")
         self.dim = int(n)
         self._a, self._b, self._U = _TensorCache(a), _TensorCache(b), _TensorCache(U)
-        self._e = _TensorCache(2 * m.astype(np.float64) - 1)
+        self._m = m.astype(int)
+        self._m.setflags(write=False)
+        # an indicator of the axes of each power: every power term is an integer power
+        self._axes = [(int(k), _TensorCache((self._m == k).astype(np.float64)))
+                      for k in np.unique(self._m)]
 
     a = property(lambda self: self._a.array, doc="Linear decay rates.")
     b = property(lambda self: self._b.array, doc="Coefficients of the power terms.")
-    m = property(lambda self: ((self._e.array + 1) / 2).astype(int), doc="Powers.")
+    m = property(lambda self: self._m, doc="Powers.")
     U = property(lambda self: self._U.array, doc="Rotation ``x = U y``.")
 
     def __call__(self, x):
         U = self._U.get(x)
         y = x @ U
-        dy = -self._a.get(x) * y + self._b.get(x) * y * (y * y) ** ((self._e.get(x) - 1) / 2)
+        terms = sum(axes.get(x) * y ** (2 * k - 1) for k, axes in self._axes)
+        dy = -self._a.get(x) * y + self._b.get(x) * terms
         return dy @ U.T
 
     def __repr__(self):
