@@ -286,7 +286,8 @@ class LevelTest:
             exploration = sampler.explore_level(region, int(seeds[2 * r + 1]))
             entries = {"explore_max": exploration.max_value, "explore_round": r + 1,
                        "explore_time_s": exploration.time_s,
-                       "explore_stages": len(exploration.levels)}
+                       "explore_stages": len(exploration.levels),
+                       "explore_evaluations": exploration.n_evaluations}
             if exploration.counterexample is not None:
                 x = exploration.counterexample
                 res = LevelResult(

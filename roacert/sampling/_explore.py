@@ -47,6 +47,8 @@ class Exploration:
         The stages' levels, largest first; a stage whose level set is unbounded,
         or where ``f`` or ``V`` is not finite, is skipped and not listed.
     time_s : float
+    n_evaluations : int
+        Evaluations of the monitored quantity over all stages.
     """
 
     states: np.ndarray
@@ -55,6 +57,7 @@ class Exploration:
     counterexample: np.ndarray | None
     levels: list
     time_s: float
+    n_evaluations: int = 0
 
     def warm_start(self):
         """``(states, rho)`` in the format of a sampler's ``warm_start``, or None."""
@@ -102,7 +105,7 @@ def explore_level(sampler, region, random_state, *, n_chains=256, ratio=100.0, n
         explore=None, n_chains=int(n_chains), n_steps=int(n_steps),
         n_warm_steps=int(n_steps), warm_share=1.0,
         n_polish_steps=min(int(sampler.n_polish_steps), 200))
-    warm, done, last = None, [], None
+    warm, done, last, evaluations = None, [], None, 0
     for level, seed in zip(levels, seeds, strict=True):
         stage = region.at_level(level)
         try:
@@ -115,12 +118,13 @@ def explore_level(sampler, region, random_state, *, n_chains=256, ratio=100.0, n
             last = None
             continue
         done.append(level)
+        evaluations += int(last.n_evaluations)
         warm = (last.states, level)
     if last is None or done[-1] != rho:
         dim = region.dim
         return Exploration(states=np.empty((0, dim)), rho=rho, max_value=-np.inf,
                            counterexample=None, levels=done,
-                           time_s=time.perf_counter() - t0)
+                           time_s=time.perf_counter() - t0, n_evaluations=evaluations)
     return Exploration(states=last.states, rho=rho, max_value=float(last.max_observed),
                        counterexample=last.counterexample, levels=done,
-                       time_s=time.perf_counter() - t0)
+                       time_s=time.perf_counter() - t0, n_evaluations=evaluations)
