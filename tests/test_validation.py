@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 import torch
-
 from fast_settings import fast_certifier
+
 from roacert.ground_truth import linear_quadratic_case, load_vdp_reference, pencil_max
 from roacert.lyapunov import QuadraticLyapunov
 from roacert.systems import DiscreteSystem, ODESystem, VanDerPol
