@@ -60,17 +60,22 @@ class NeuralLyapunov(BaseEstimator, torch.nn.Module):
         Adam iterations per round.
     lr : float, default=3e-3
         Adam learning rate.
-    alpha : float or "auto", default="auto"
-        Scale of ``W = tanh(alpha V)``; ``"auto"`` is 2 over the 90% quantile of
-        the simulated cost to go of the converging training states.
-    margin : float, default=0.1
-        The decrease term asks ``Vdot <= -margin |x|^2`` inside the target level.
-    loss_weights : tuple of 3 floats, default=(1.0, 0.1, 0.1)
-        Weights of the fit, Zubov and decrease terms.
+    level_quantile : float, default=0.995
+        ``V`` is trained towards ``J / j0``, with ``J`` the simulated cost to go
+        and ``j0`` this quantile of ``J`` over the converging training states: the
+        level 1 of the target encloses this share of them.
+    margin : float, default=0.5
+        The decrease term asks ``Vdot <= -margin |x|^2 / j0`` (the target has
+        ``Vdot = -|x|^2 / j0``) below 1.3 times the target level.
+    loss_weights : tuple of 4 floats, default=(1.0, 1.0, 0.1, 1.0)
+        Weights of the fit, outside, Zubov and decrease terms.
     n_samples : int, default=4000
         Simulated (labelled) training states, uniform in the domain.
-    n_collocation : int, default=2000
-        Fresh unlabelled states per iteration (Zubov and decrease terms).
+    n_collocation : int, default=1000
+        Fresh unlabelled states per iteration (Zubov and decrease terms), half of
+        them drawn near the target level.
+    batch_size : int, default=2000
+        Labelled states per iteration (drawn with replacement).
     t_end, dt : float, default=30.0, 0.02
         Horizon and RK4 step of the simulations.
     certifier : ROACertifier or None, default=None
@@ -91,8 +96,8 @@ class NeuralLyapunov(BaseEstimator, torch.nn.Module):
         ``rho_target``, ``certified_rho``, ``certified_share``, ``time_s``...).
     domain_ : ndarray of shape (2, dim)
         Lower and upper corners of the training box.
-    alpha_ : float
-        The ``alpha`` used.
+    j0_ : float
+        The ``j0`` used (the simulated cost to go of the target's level 1).
     best_round_ : int
         The round whose weights were kept (largest certified share).
 
@@ -138,11 +143,12 @@ class NeuralLyapunov(BaseEstimator, torch.nn.Module):
         "n_rounds": [Interval(Integral, 1, None, closed="left")],
         "n_iter": [Interval(Integral, 0, None, closed="left")],
         "lr": [Interval(Real, 0, None, closed="neither")],
-        "alpha": [Interval(Real, 0, None, closed="neither"), StrOptions({"auto"})],
+        "level_quantile": [Interval(Real, 0, 1, closed="right")],
         "margin": [Interval(Real, 0, None, closed="left")],
         "loss_weights": ["array-like"],
         "n_samples": [Interval(Integral, 1, None, closed="left")],
         "n_collocation": [Interval(Integral, 0, None, closed="left")],
+        "batch_size": [Interval(Integral, 1, None, closed="left")],
         "t_end": [Interval(Real, 0, None, closed="neither")],
         "dt": [Interval(Real, 0, None, closed="neither")],
         "certifier": [HasMethods(["fit", "get_params"]), None],
@@ -152,9 +158,9 @@ class NeuralLyapunov(BaseEstimator, torch.nn.Module):
 
     def __init__(self, *, dim, hidden_sizes=(32, 32), n_outputs=1, activation="tanh",
                  eps=0.01, r_rows=None, norm="l2", random_state=None,
-                 dtype=torch.float64, n_rounds=3, n_iter=800, lr=3e-3, alpha="auto",
-                 margin=0.1, loss_weights=(1.0, 0.1, 0.1), n_samples=4000,
-                 n_collocation=2000, t_end=30.0, dt=0.02, certifier=None, device="cpu",
+                 dtype=torch.float64, n_rounds=3, n_iter=800, lr=3e-3, level_quantile=0.995,
+                 margin=0.5, loss_weights=(1.0, 1.0, 0.1, 1.0), n_samples=4000,
+                 n_collocation=1000, batch_size=2000, t_end=30.0, dt=0.02, certifier=None, device="cpu",
                  verbose=0):
         torch.nn.Module.__init__(self)
         self.dim = dim
@@ -169,11 +175,12 @@ class NeuralLyapunov(BaseEstimator, torch.nn.Module):
         self.n_rounds = n_rounds
         self.n_iter = n_iter
         self.lr = lr
-        self.alpha = alpha
+        self.level_quantile = level_quantile
         self.margin = margin
         self.loss_weights = loss_weights
         self.n_samples = n_samples
         self.n_collocation = n_collocation
+        self.batch_size = batch_size
         self.t_end = t_end
         self.dt = dt
         self.certifier = certifier
@@ -260,8 +267,8 @@ class NeuralLyapunov(BaseEstimator, torch.nn.Module):
             raise ValueError(f"system.dim = {system.dim} but the candidate has dim = "
                              f"{self.dim}")
         weights = tuple(float(w) for w in self.loss_weights)
-        if len(weights) != 3:
-            raise ValueError(f"loss_weights needs 3 values, got {self.loss_weights!r}")
+        if len(weights) != 4:
+            raise ValueError(f"loss_weights needs 4 values, got {self.loss_weights!r}")
         rng = check_random_state(self.random_state)
         rng.randint(np.iinfo(np.int32).max)  # the seed of the initial weights
         gen = torch.Generator().manual_seed(int(rng.randint(np.iinfo(np.int32).max)))
@@ -282,8 +289,9 @@ class NeuralLyapunov(BaseEstimator, torch.nn.Module):
         history, self.best_round_ = train_rounds(
             self, system, low=low.to(self.device), high=high.to(self.device),
             n_samples=int(self.n_samples), n_collocation=int(self.n_collocation),
+            batch_size=int(self.batch_size),
             n_rounds=int(self.n_rounds), n_iter=int(self.n_iter), lr=float(self.lr),
-            alpha=self.alpha, margin=float(self.margin), weights=weights, sim=sim,
+            level_quantile=float(self.level_quantile), margin=float(self.margin), weights=weights, sim=sim,
             certifier=certifier, generator=gen, verbose=self.verbose)
         self.history_ = pd.DataFrame(history)
         return self

@@ -14,7 +14,7 @@ import numpy as np
 import torch
 from sklearn.base import clone
 
-from roacert.lyapunov._zubov import sample_box, simulate_cost, zubov_losses
+from roacert.lyapunov._zubov import level_losses, lie_derivative, sample_box, simulate_cost
 
 __all__ = ["train_rounds"]
 
@@ -23,11 +23,25 @@ _CLOUD, _CLOUD_SPREAD = 16, 0.02
 # random states screened for Vdot >= 0 inside the target level after each round (at
 # most; 5 per training state below that)
 _N_SCREEN = 20000
+# the frame of states outside the domain (labelled outside): its width, as a share of
+# the domain's, and its number of states per labelled state
+_FRAME_WIDTH, _FRAME_SHARE = 0.1, 0.1
+# the decrease and Zubov terms apply to the states with V below this multiple of the
+# target level; half of each iteration's collocation states have V between
+# _BAND[0] and _BAND[1] times the target level (the rest uniform in the domain)
+_DECREASE_UP_TO, _BAND = 1.3, (0.6, 1.3)
+# labelled states added near the boundary (a share of n_samples), drawn about the
+# states with J / j0 above _NEAR_J and the non-converging states next to converging ones
+# (Gaussian, spread _CLOUD_SPREAD of the domain width)
+_NEAR_SHARE, _NEAR_J = 1.0, 0.5
+# the outside term asks V >= _OUT_LEVEL of the states that do not converge and of
+# those with J / j0 above it (the fit term takes the others)
+_OUT_LEVEL = 1.15
 
 
-def _labels(system, X, alpha, sim):
-    conv, cost = simulate_cost(system, X, **sim)
-    return conv, torch.where(conv, torch.tanh(alpha * cost), torch.ones_like(cost))
+def _label(system, X, sim, box):
+    conv, cost = simulate_cost(system, X, box=box, **sim)
+    return conv, cost
 
 
 def _certify(certifier, system, V, seed):
@@ -36,58 +50,104 @@ def _certify(certifier, system, V, seed):
     return cert.certified_rho_, bad
 
 
-def train_rounds(V, system, *, low, high, n_samples, n_collocation, n_rounds, n_iter, lr,
-                 alpha, margin, weights, sim, certifier, generator, verbose):
+def _frame(low, high, n, generator, dtype):
+    """``n`` states in the box grown by ``_FRAME_WIDTH`` but outside ``[low, high]``."""
+    pad = _FRAME_WIDTH * (high - low)
+    Y = sample_box(low - pad, high + pad, 4 * n, generator, dtype)
+    out = ((Y < low) | (Y > high)).any(1)
+    return Y[out][:n]
+
+
+def _collocation(V, low, high, n, level, generator, dtype):
+    """``n`` states: half with ``V`` in the band about ``level``, the rest uniform."""
+    C = sample_box(low, high, 4 * n, generator, dtype)
+    with torch.no_grad():
+        v = V(C)
+    band = C[(v >= _BAND[0] * level) & (v <= _BAND[1] * level)][: n // 2]
+    return torch.cat([band, C[: n - len(band)]])
+
+
+def _near_boundary(X, conv, jn, n, width, generator):
+    """``n`` states about the labelled states near the boundary of the converging set."""
+    seeds = X[conv & (jn > _NEAR_J)]
+    if (~conv).any():
+        spacing = float(width.prod() / len(X)) ** (1.0 / len(width))
+        div = X[~conv]
+        near = torch.cdist(div, X[conv]).min(1).values < 2.0 * spacing
+        seeds = torch.cat([seeds, div[near]])
+    if not len(seeds):
+        return X[:0]
+    pick = torch.randint(0, len(seeds), (n,), generator=generator).to(X.device)
+    noise = torch.randn(n, X.shape[1], generator=generator, dtype=X.dtype).to(X.device)
+    return seeds[pick] + _CLOUD_SPREAD * width * noise
+
+
+def train_rounds(V, system, *, low, high, n_samples, n_collocation, batch_size, n_rounds,
+                 n_iter, lr, level_quantile, margin, weights, sim, certifier, generator,
+                 verbose):
     """Train ``V`` in place; return ``history`` (a list of dicts) and the best round."""
     dtype = V.R.dtype
     low, high = low.to(dtype), high.to(dtype)
+    box = (low, high)
     width = high - low
     X = sample_box(low, high, n_samples, generator, dtype)
-    conv, cost = simulate_cost(system, X, **sim)
+    conv, cost = _label(system, X, sim, box)
     if not conv.any():
         raise ValueError("no simulated state of the domain converged to the origin")
-    if alpha == "auto":  # 2 / (90% quantile of the cost to go of the converging states)
-        alpha = 2.0 / float(torch.quantile(cost[conv], 0.9))
-    w = torch.where(conv, torch.tanh(alpha * cost), torch.ones_like(cost))
-    V.alpha_ = float(alpha)
+    j0 = float(torch.quantile(cost[conv], float(level_quantile)))
+    N = _near_boundary(X, conv, cost / j0, int(_NEAR_SHARE * n_samples), width, generator)
+    c_new, j_new = _label(system, N, sim, box)
+    X, conv, cost = torch.cat([X, N]), torch.cat([conv, c_new]), torch.cat([cost, j_new])
+    V.j0_ = j0
+    F = _frame(low, high, max(1, int(_FRAME_SHARE * n_samples)), generator, dtype)
+    X = torch.cat([X, F])
+    conv = torch.cat([conv, torch.zeros(len(F), dtype=torch.bool, device=conv.device)])
+    cost = torch.cat([cost, torch.full((len(F),), float("inf"), dtype=dtype,
+                                       device=cost.device)])
     test = sample_box(low, high, min(_N_SCREEN, 5 * int(n_samples)), generator, dtype)
-    test_conv, _ = simulate_cost(system, test, **sim)
+    test_conv, _ = _label(system, test, sim, box)
     history, best = [], (-1.0, None, None)
     opt = torch.optim.Adam(V.parameters(), lr=lr)
+    n_total = max(1, int(n_rounds) * int(n_iter))
+    sched = torch.optim.lr_scheduler.LambdaLR(  # cosine from lr to lr / 10
+        opt, lambda k: 0.1 + 0.45 * (1.0 + np.cos(np.pi * min(k, n_total) / n_total)))
     t0 = time.perf_counter()
-    rho_target = None
+    level = 1.0
     for rnd in range(int(n_rounds)):
         t_round = time.perf_counter()
         for _ in range(int(n_iter)):
+            C = _collocation(V, low, high, n_collocation, level, generator, dtype)
+            idx = torch.randint(0, len(X), (min(int(batch_size), len(X)),),
+                                generator=generator).to(X.device)
+            XB, costB = X[idx], cost[idx]
+            XC = torch.cat([XB, C])
             with torch.no_grad():
-                v_all = V(X)
-                rho_target = float(v_all[~conv].min()) if (~conv).any() else float(
-                    v_all.max())
-            C = sample_box(low, high, n_collocation, generator, dtype)
-            XC = torch.cat([X, C])
-            with torch.no_grad():
-                vc = V(C)
-            inside = torch.cat([conv & (v_all <= 1.05 * rho_target), vc <= 1.05 * rho_target])
-            fit, zub, dec, _, _ = zubov_losses(V, system, XC, torch.cat([w, w.new_zeros(
-                len(C))]), alpha, inside, margin, n_labelled=len(X))
-            loss = weights[0] * fit + weights[1] * zub + weights[2] * dec
+                v_all = V(XC)
+            high_j = costB / j0 > _OUT_LEVEL
+            j_target = torch.cat([torch.where(high_j, float("inf"), costB / j0),
+                                  torch.full((len(C),), float("inf"), dtype=dtype,
+                                             device=C.device)])
+            out_mask = torch.cat([high_j, torch.zeros(len(C), dtype=torch.bool,
+                                                      device=C.device)])
+            dec_mask = (v_all <= _DECREASE_UP_TO * level) & ~out_mask
+            fit, out, zub, dec, _, _ = level_losses(V, system, XC, j_target, out_mask,
+                                                    dec_mask, j0, margin, _OUT_LEVEL)
+            loss = weights[0] * fit + weights[1] * out + weights[2] * zub + weights[3] * dec
             opt.zero_grad()
             loss.backward()
             opt.step()
+            sched.step()
+        with torch.no_grad():
+            v_lab = V(X)
+            level = float(v_lab[~conv].min()) if (~conv).any() else float(v_lab.max())
         t_train = time.perf_counter() - t_round
         seed = int(torch.randint(0, 2**31 - 1, (1,), generator=generator))
         rho, bad = _certify(certifier, system, V, seed)
-        with torch.no_grad():
-            vt = V(test)
+        vt, vdot = lie_derivative(V, system, test)
         in_set = vt <= rho
         share = float((in_set & test_conv).sum()) / max(int(test_conv.sum()), 1)
         wrong = int((in_set & ~test_conv).sum())
-        # states of Vdot >= 0 inside the target level
-        S = test.detach().requires_grad_(True)
-        vs = V(S)
-        (g,) = torch.autograd.grad(vs.sum(), S)
-        vdot = (g * system(test)).sum(1).detach()
-        screen = test[(vt <= rho_target) & (vdot >= 0)][:500]
+        screen = test[(vt <= level) & (vdot >= 0)][:500]
         new = [screen]
         if bad:
             B = torch.as_tensor(np.asarray(bad), dtype=dtype, device=X.device)
@@ -97,11 +157,12 @@ def train_rounds(V, system, *, low, high, n_samples, n_collocation, n_rounds, n_
             new += [B, cloud]
         new = torch.cat(new)
         if len(new):
-            c_new, w_new = _labels(system, new, alpha, sim)
-            X, conv, w = torch.cat([X, new]), torch.cat([conv, c_new]), torch.cat([w, w_new])
+            c_new, j_new = _label(system, new, sim, box)
+            X, conv, cost = (torch.cat([X, new]), torch.cat([conv, c_new]),
+                             torch.cat([cost, j_new]))
         row = {"round": rnd, "loss": float(loss.detach()), "fit": float(fit.detach()),
-               "zubov": float(zub.detach()),
-               "decrease": float(dec.detach()), "rho_target": rho_target, "certified_rho": rho,
+               "outside": float(out.detach()), "zubov": float(zub.detach()),
+               "decrease": float(dec.detach()), "rho_target": level, "certified_rho": rho,
                "certified_share": share, "certified_diverging": wrong,
                "n_counterexamples": len(bad), "n_screened": len(screen),
                "n_train": len(X), "train_s": t_train,
@@ -110,7 +171,9 @@ def train_rounds(V, system, *, low, high, n_samples, n_collocation, n_rounds, n_
         history.append(row)
         if verbose:
             print(f"[NeuralLyapunov] round {rnd}: loss={row['loss']:.3g} "
-                  f"target={rho_target:.4g} certified={rho:.4g} share={share:.3f} "
+                  f"(fit {row['fit']:.2g}, outside {row['outside']:.2g}, zubov "
+                  f"{row['zubov']:.2g}, decrease {row['decrease']:.2g}) "
+                  f"target={level:.4g} certified={rho:.4g} share={share:.4f} "
                   f"counterexamples={len(bad)} screened={len(screen)} "
                   f"(train {t_train:.1f} s, total {row['time_s']:.1f} s)", flush=True)
         if share > best[0]:

@@ -12,15 +12,17 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-__all__ = ["simulate_cost", "default_domain", "sample_box", "zubov_losses"]
+__all__ = ["simulate_cost", "default_domain", "sample_box", "level_losses", "lie_derivative"]
 
 # a state with |x| below this share of the domain's size at the end has converged
 _CONVERGED_SHARE = 1e-3
 # a state with |x| above this multiple of the domain's size has left for good
 _ESCAPED_FACTOR = 20.0
+# floor of the logarithms of the fit term (V and J / j0 near the origin)
+_LOG_FLOOR = 1e-3
 
 
-def simulate_cost(system, X, t_end=20.0, dt=0.02, scale=1.0):
+def simulate_cost(system, X, t_end=20.0, dt=0.02, scale=1.0, box=None):
     """Integrate ``x' = f(x)`` with RK4 and accumulate ``J = int |x|^2 dt``.
 
     Parameters
@@ -33,6 +35,9 @@ def simulate_cost(system, X, t_end=20.0, dt=0.02, scale=1.0):
     scale : float
         Size of the domain: a state converged when ``|x(t_end)| < 1e-3 scale``,
         escaped once ``|x| > 20 scale`` (then frozen).
+    box : tuple of two tensors of shape (dim,) or None, default=None
+        Lower and upper corners: a state whose trajectory leaves this box has
+        not converged (its trajectory is stopped there).
 
     Returns
     -------
@@ -57,9 +62,13 @@ def simulate_cost(system, X, t_end=20.0, dt=0.02, scale=1.0):
             cost[alive] += 0.5 * dt * ((xa * xa).sum(1) + (xn * xn).sum(1))
             x[alive] = xn
             out = ~torch.isfinite(xn).all(1) | (xn.norm(dim=1) > big)
+            if box is not None:
+                out |= ((xn < box[0]) | (xn > box[1])).any(1)
             idx = alive.nonzero().squeeze(1)
             alive[idx[out]] = False
         converged = alive & (x.norm(dim=1) < _CONVERGED_SHARE * scale)
+        if box is not None:
+            converged &= ((X >= box[0]) & (X <= box[1])).all(1)
     cost = torch.where(converged, cost, torch.full_like(cost, float("inf")))
     return converged, cost
 
@@ -101,29 +110,44 @@ def default_domain(system, generator, n=4000, start=1.0, max_doublings=6, margin
     return centre - width, centre + width
 
 
-def zubov_losses(V, system, X, w_target, alpha, decrease_mask, margin, n_labelled=None):
-    """The three training terms on states ``X``.
+def level_losses(V, system, X, j_target, out_mask, dec_mask, j0, margin, v_out):
+    """The four training terms on states ``X``, for the normalised cost ``J / j0``.
 
-    ``fit``: mean squared error of ``W = tanh(alpha V)`` to the simulated target
-    ``w_target`` on the first ``n_labelled`` states (all by default);
-    ``zubov``: mean squared residual of ``grad W . f + alpha |x|^2 (1 - W^2)``;
-    ``decrease``: mean squared violation of ``Vdot <= -margin |x|^2`` on the states
-    of ``decrease_mask`` (those that should lie in the certified set).
+    ``fit``: mean squared error of ``log(V + c)`` to ``log(J / j0 + c)`` on the
+    states with a finite ``j_target`` (``c = 1e-3``: relative error, so that the
+    level sets near the boundary, where ``J`` is large, weigh as much as those
+    inside); ``outside``: mean squared shortfall of ``log V`` below ``log v_out``
+    on the states of ``out_mask`` (not converging, or outside the domain);
+    ``zubov``: mean squared relative residual ``j0 Vdot / |x|^2 + 1`` of
+    ``Vdot = -|x|^2 / j0`` (the equation ``J / j0`` solves) on the states of
+    ``dec_mask``; ``decrease``: mean squared violation of
+    ``j0 Vdot / |x|^2 <= -margin`` on the same states.
     """
     Xg = X.detach().requires_grad_(True)
     v = V(Xg)
     vdot = _lie(v, Xg, system)
-    W = torch.tanh(alpha * v)
-    r2 = (X * X).sum(1)
-    n = len(X) if n_labelled is None else int(n_labelled)
-    fit = ((W[:n] - w_target[:n]) ** 2).mean()
-    zub = ((alpha * (1.0 - W * W) * (vdot + r2)) ** 2).mean()
-    if decrease_mask.any():
-        viol = torch.relu(vdot[decrease_mask] + margin * r2[decrease_mask])
-        dec = (viol ** 2 / (r2[decrease_mask] + 1e-3)).mean()
+    r2 = (X * X).sum(1) + 1e-12
+    zero = torch.zeros((), dtype=X.dtype, device=X.device)
+    finite = torch.isfinite(j_target)
+    fit = ((torch.log(v[finite] + _LOG_FLOOR) - torch.log(j_target[finite] + _LOG_FLOOR))
+           ** 2).mean() if finite.any() else zero
+    out = (torch.relu(np.log(v_out) - torch.log(v[out_mask] + _LOG_FLOOR)) ** 2).mean() \
+        if out_mask.any() else zero
+    if dec_mask.any():
+        rel = j0 * vdot[dec_mask] / r2[dec_mask]
+        zub = ((rel + 1.0) ** 2).mean()
+        dec = (torch.relu(rel + margin) ** 2).mean()
     else:
-        dec = torch.zeros((), dtype=X.dtype)
-    return fit, zub, dec, v.detach(), vdot.detach()
+        zub = dec = zero
+    return fit, out, zub, dec, v.detach(), vdot.detach()
+
+
+def lie_derivative(V, system, X):
+    """``V(X)`` and ``Vdot(X)`` (detached tensors), by autograd."""
+    Xg = X.detach().requires_grad_(True)
+    v = V(Xg)
+    (g,) = torch.autograd.grad(v.sum(), Xg)
+    return v.detach(), (g * system(X.detach())).sum(1).detach()
 
 
 def _lie(v, X, system):
