@@ -35,9 +35,9 @@ class NeuralLyapunov(BaseEstimator, torch.nn.Module):
     ----------
     dim : int
         State dimension.
-    hidden_sizes : tuple of int, default=(32, 32)
+    hidden_sizes : tuple of int, default=(64, 64)
         Widths of the hidden layers of ``phi``.
-    n_outputs : int, default=1
+    n_outputs : int, default=8
         Outputs of ``phi``.
     activation : {"tanh", "softplus", "leaky_relu", "relu"}, default="tanh"
         Activation of the hidden layers. ``"tanh"`` and ``"softplus"`` make ``V``
@@ -56,18 +56,18 @@ class NeuralLyapunov(BaseEstimator, torch.nn.Module):
         Precision of the weights; evaluate ``V`` on states of this dtype.
     n_rounds : int, default=3
         Training rounds of :meth:`fit`, each followed by a certification.
-    n_iter : int, default=800
+    n_iter : int, default=1000
         Adam iterations per round.
     lr : float, default=3e-3
         Adam learning rate.
-    level_quantile : float, default=0.995
+    level_quantile : float, default=0.98
         ``V`` is trained towards ``J / j0``, with ``J`` the simulated cost to go
         and ``j0`` this quantile of ``J`` over the converging training states: the
         level 1 of the target encloses this share of them.
     margin : float, default=0.5
         The decrease term asks ``Vdot <= -margin |x|^2 / j0`` (the target has
         ``Vdot = -|x|^2 / j0``) below 1.3 times the target level.
-    loss_weights : tuple of 4 floats, default=(1.0, 1.0, 0.1, 1.0)
+    loss_weights : tuple of 4 floats, default=(1.0, 10.0, 0.1, 3.0)
         Weights of the fit, outside, Zubov and decrease terms.
     n_samples : int, default=4000
         Simulated (labelled) training states, uniform in the domain.
@@ -156,10 +156,10 @@ class NeuralLyapunov(BaseEstimator, torch.nn.Module):
         "verbose": [Interval(Integral, 0, None, closed="left"), "boolean"],
     }
 
-    def __init__(self, *, dim, hidden_sizes=(32, 32), n_outputs=1, activation="tanh",
+    def __init__(self, *, dim, hidden_sizes=(64, 64), n_outputs=8, activation="tanh",
                  eps=0.01, r_rows=None, norm="l2", random_state=None,
-                 dtype=torch.float64, n_rounds=3, n_iter=800, lr=3e-3, level_quantile=0.995,
-                 margin=0.5, loss_weights=(1.0, 1.0, 0.1, 1.0), n_samples=4000,
+                 dtype=torch.float64, n_rounds=3, n_iter=1000, lr=3e-3, level_quantile=0.98,
+                 margin=0.5, loss_weights=(1.0, 10.0, 0.1, 3.0), n_samples=4000,
                  n_collocation=1000, batch_size=2000, t_end=30.0, dt=0.02, certifier=None, device="cpu",
                  verbose=0):
         torch.nn.Module.__init__(self)

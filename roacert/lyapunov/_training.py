@@ -115,7 +115,7 @@ def train_rounds(V, system, *, low, high, n_samples, n_collocation, batch_size, 
     level = 1.0
     for rnd in range(int(n_rounds)):
         t_round = time.perf_counter()
-        for _ in range(int(n_iter)):
+        for it in range(int(n_iter)):
             C = _collocation(V, low, high, n_collocation, level, generator, dtype)
             idx = torch.randint(0, len(X), (min(int(batch_size), len(X)),),
                                 generator=generator).to(X.device)
@@ -137,6 +137,10 @@ def train_rounds(V, system, *, low, high, n_samples, n_collocation, batch_size, 
             loss.backward()
             opt.step()
             sched.step()
+            if verbose > 1 and it % 250 == 0:
+                print(f"[NeuralLyapunov]   iteration {it}: loss={float(loss):.4g} (fit "
+                      f"{float(fit):.3g}, outside {float(out):.3g}, zubov {float(zub):.3g}, "
+                      f"decrease {float(dec):.3g})", flush=True)
         with torch.no_grad():
             v_lab = V(X)
             level = float(v_lab[~conv].min()) if (~conv).any() else float(v_lab.max())
