@@ -36,6 +36,7 @@ __all__ = [
     "load_vdp_reference",
     "van_der_pol_roa_area",
     "simulated_roa_area_2d",
+    "two_machine_roa_area",
 ]
 
 
@@ -309,3 +310,104 @@ def simulated_roa_area_2d(system, low, high, n_grid=400, t_end=60.0, dt=0.02):
     edge[:-1] |= inside[1:] != inside[:-1]
     cell = float(h[0] * h[1])
     return float(inside.sum() * cell), 0.5 * float(edge.sum() * cell), inside
+
+
+def _clip_to_box(polygon, low, high):
+    """Sutherland-Hodgman: the part of a simple polygon inside the box ``[low, high]``."""
+    P = np.asarray(polygon, dtype=float)
+    for k in range(2):
+        for bound, keep in ((low[k], np.greater_equal), (high[k], np.less_equal)):
+            if not len(P):
+                return P
+            Q = np.roll(P, 1, axis=0)  # the previous vertex of each
+            ins, q_ins = keep(P[:, k], bound), keep(Q[:, k], bound)
+            out = []
+            for p, q, p_in, q_in in zip(P, Q, ins, q_ins, strict=True):
+                if p_in != q_in:  # the edge crosses the line
+                    out.append(q + (bound - q[k]) / (p[k] - q[k]) * (p - q))
+                if p_in:
+                    out.append(p)
+            P = np.asarray(out).reshape(-1, 2)
+    return P
+
+
+def _shoelace(P):
+    x, y = P[:, 0], P[:, 1]
+    return float(0.5 * abs(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))))
+
+
+def two_machine_roa_area(low=(-2.0, -3.0), high=(3.0, 1.5), damping=0.5, delta=np.pi / 3,
+                         radius=50.0, max_step=0.005):
+    """Area of the region of attraction of the two-machine power system inside a box.
+
+    For :class:`~roacert.systems.TwoMachinePower`
+    (``x1' = x2``, ``x2' = -damping x2 - (sin(x1 + delta) - sin(delta))``) the
+    region of attraction of the origin is bounded by the two branches of the
+    stable manifold of the saddle ``(pi - 2 delta, 0)``. Each branch is
+    integrated backwards in time from ``1e-8`` along the stable eigenvector
+    (DOP853, ``rtol = atol = 1e-12``, steps of at most ``max_step``) until it
+    leaves the square ``|x|_inf <= radius``; both leave it on the same side, so
+    the branches and the segment between their ends bound a simple polygon (the
+    region, up to that square). Its part in the box ``[low, high]`` (polygon
+    clipping) has the area of the shoelace formula. The box must lie inside the
+    square, and no other saddle's manifold may enter it (true for the default
+    box: the next saddles are at ``x1 = pi - 2 delta - 2 pi`` and beyond).
+
+    Parameters
+    ----------
+    low, high : array-like of shape (2,), default=(-2, -3) and (3, 1.5)
+        Corners of the box.
+    damping, delta : float, default=0.5 and pi/3
+        The system's parameters.
+    radius : float, default=50.0
+    max_step : float, default=0.005
+
+    Returns
+    -------
+    area : float
+    error : float
+        Difference from the polygon of every other vertex: the shoelace error
+        shrinks as the square of the vertex spacing, so this bounds it
+        generously (about ``1e-4`` for the default box; a grid of 400 x 400
+        simulated states, :func:`simulated_roa_area_2d`, agrees to ``3e-4``).
+
+    Examples
+    --------
+    >>> from roacert.ground_truth import two_machine_roa_area
+    >>> area, error = two_machine_roa_area()
+    >>> round(area, 3), error < 1e-3
+    (9.94, True)
+    """
+    from scipy.integrate import solve_ivp
+
+    low, high = np.asarray(low, dtype=float), np.asarray(high, dtype=float)
+    if np.any(np.abs(np.concatenate([low, high])) >= radius):
+        raise ValueError(f"the box must lie inside |x|_inf < radius = {radius}")
+    saddle = np.array([np.pi - 2.0 * delta, 0.0])
+    jac = np.array([[0.0, 1.0], [-np.cos(saddle[0] + delta), -damping]])
+    eigvals, eigvecs = np.linalg.eig(jac)
+    stable = eigvecs[:, np.argmin(eigvals.real)].real
+
+    def backwards(t, x):
+        return [-x[1], damping * x[1] + np.sin(x[0] + delta) - np.sin(delta)]
+
+    def leaves(t, x):
+        return radius - max(abs(x[0]), abs(x[1]))
+
+    leaves.terminal = True
+    branches = []
+    for sign in (1.0, -1.0):
+        sol = solve_ivp(backwards, (0.0, 1e3), saddle + sign * 1e-8 * stable,
+                        method="DOP853", rtol=1e-12, atol=1e-12, events=leaves,
+                        max_step=max_step)
+        if not sol.t_events[0].size:
+            raise RuntimeError("a branch of the stable manifold did not leave the square")
+        branches.append(sol.y.T)
+    ends = [b[-1] for b in branches]
+    sides = {(int(np.argmax(np.abs(e))), bool(e[np.argmax(np.abs(e))] > 0)) for e in ends}
+    if len(sides) != 1:
+        raise RuntimeError("the branches leave the square on different sides: grow radius")
+    polygon = np.concatenate([branches[0][::-1], [saddle], branches[1]])
+    area = _shoelace(_clip_to_box(polygon, low, high))
+    coarse = _shoelace(_clip_to_box(polygon[::2], low, high))
+    return area, abs(area - coarse)

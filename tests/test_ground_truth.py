@@ -127,3 +127,17 @@ def test_exact_values_refuse_an_unknown_region():
         linear_quadratic_case(3, random_state=0).exact("Sublevel")
     with pytest.raises(ValueError, match="region"):
         separable_cubic_case(3, random_state=0).exact("nonsense", rho=2.0)
+
+
+def test_two_machine_area_agrees_with_simulation_on_a_grid():
+    from roacert.ground_truth import simulated_roa_area_2d, two_machine_roa_area
+    from roacert.systems import TwoMachinePower
+
+    area, error = two_machine_roa_area()
+    assert error < 1e-3
+    grid, grid_error, _ = simulated_roa_area_2d(TwoMachinePower(), (-2.0, -3.0), (3.0, 1.5),
+                                                n_grid=80, t_end=40.0, dt=0.05)
+    assert abs(grid - area) <= grid_error
+    # a box inside the region: its whole area
+    inner, _ = two_machine_roa_area((-0.2, -0.2), (0.2, 0.2), max_step=0.05)
+    assert np.isclose(inner, 0.16, rtol=1e-12)

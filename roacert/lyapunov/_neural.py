@@ -226,28 +226,37 @@ class NeuralLyapunov(BaseEstimator, torch.nn.Module):
     def fit(self, system, domain=None):
         """Train the weights so that a certified sublevel set approaches the ROA.
 
-        Each round runs ``n_iter`` Adam steps on three terms: the squared error
-        of ``W = tanh(alpha V)`` to ``tanh(alpha J)`` on simulated states (``J``
-        the cost to go ``int |x(t)|^2 dt`` by RK4, 1 for states that do not
-        converge), the residual of Zubov's equation
-        ``grad W . f = -alpha |x|^2 (1 - W^2)`` on fresh collocation states, and
-        the violation of ``Vdot <= -margin |x|^2`` inside the target level (the
-        largest level below every non-converging state). Then the round's
-        ``certifier`` certifies ``V``; the counterexamples of its rejected
-        levels (with a cloud of states around each) and the states with
-        ``Vdot >= 0`` inside the target level are simulated and added to the
-        training states. The weights of the round with the largest certified
-        share of the simulated ROA are kept.
+        States uniform in the domain are simulated (RK4): ``J``, the cost to go
+        ``int |x(t)|^2 dt``, is finite for those that converge to the origin
+        without leaving the domain, and tends to infinity at the boundary of the
+        region of attraction. As many states again are drawn about those near
+        that boundary, and a frame of states just outside the domain is labelled
+        outside. Each round runs ``n_iter`` Adam steps (minibatches, a cosine
+        learning rate) on four terms: the squared error of ``log V`` to
+        ``log(J / j0)`` (``j0`` the ``level_quantile`` of ``J``); ``V >= 1.15`` on
+        the states that do not converge or have ``J > 1.15 j0``; the relative
+        residual of ``Vdot = -|x|^2 / j0`` (the equation ``J / j0`` solves); and
+        ``Vdot <= -margin |x|^2 / j0`` below 1.3 times the target level, on fresh
+        collocation states of which half lie near that level and a tenth near
+        the origin. Then the round's ``certifier`` certifies ``V``; the
+        counterexamples of its rejected levels (with a cloud of states around
+        each) and the states with ``Vdot >= 0`` inside the target level are
+        simulated and added to the training states. The weights of the round
+        with the largest certified share of the simulated region are kept.
 
         Training is a heuristic and proves nothing. Certify the result with
         :class:`~roacert.ROACertifier` (see :doc:`/certificate`): its
         counterexamples are exact, its certified level holds at its confidence.
+        That the certified set lies in the domain is not part of the
+        certificate: check it, as ``benchmarks/suites/neural_roa.py`` does.
 
         Parameters
         ----------
         system : callable with int attribute ``dim``
         domain : array-like of shape (2, dim) or None, default=None
-            Lower and upper corners of the box of training states. None: a box
+            Lower and upper corners of the box of training states; the target
+            set is the part of the region of attraction whose trajectories stay
+            in it. None: a box
             from simulation (states uniform in ``[-1, 1]^dim``; while the
             converging ones reach within 10% of the box's edge the box is doubled,
             at most 6 times; the domain is their bounding box grown by 25%).

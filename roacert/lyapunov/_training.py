@@ -30,6 +30,7 @@ _FRAME_WIDTH, _FRAME_SHARE = 0.1, 0.1
 # target level; half of each iteration's collocation states have V between
 # _BAND[0] and _BAND[1] times the target level (the rest uniform in the domain)
 _DECREASE_UP_TO, _BAND = 1.3, (0.6, 1.3)
+_NEAR_ORIGIN = 0.1
 # labelled states added near the boundary (a share of n_samples), drawn about the
 # states with J / j0 above _NEAR_J and the non-converging states next to converging ones
 # (Gaussian, spread _CLOUD_SPREAD of the domain width)
@@ -59,12 +60,17 @@ def _frame(low, high, n, generator, dtype):
 
 
 def _collocation(V, low, high, n, level, generator, dtype):
-    """``n`` states: half with ``V`` in the band about ``level``, the rest uniform."""
+    """``n`` states: half with ``V`` in the band about ``level``, a share
+    ``_NEAR_ORIGIN`` scaled towards the origin (log-uniformly, down to 1%), the rest
+    uniform."""
     C = sample_box(low, high, 4 * n, generator, dtype)
     with torch.no_grad():
         v = V(C)
     band = C[(v >= _BAND[0] * level) & (v <= _BAND[1] * level)][: n // 2]
-    return torch.cat([band, C[: n - len(band)]])
+    n_core = int(_NEAR_ORIGIN * n)
+    shrink = 10.0 ** (-2.0 * torch.rand(n_core, 1, generator=generator, dtype=dtype))
+    core = C[-n_core:] * shrink.to(C.device) if n_core else C[:0]
+    return torch.cat([band, core, C[: n - len(band) - n_core]])
 
 
 def _near_boundary(X, conv, jn, n, width, generator):

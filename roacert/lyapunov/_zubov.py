@@ -1,10 +1,10 @@
 """Training data for Zubov-type candidates: simulated labels, default domain, losses.
 
-``W = tanh(alpha V)`` in ``[0, 1)`` solves Zubov's equation
-``grad W . f = -alpha |x|^2 (1 - W^2)`` exactly when ``V`` is the cost to go
-``J(x) = int_0^inf |x(t)|^2 dt``: ``Vdot = -|x|^2``. ``J`` is finite exactly on
-the region of attraction and tends to infinity at its boundary, so the level
-sets of ``W`` near 1 approach that boundary.
+The cost to go ``J(x) = int_0^inf |x(t)|^2 dt`` is finite exactly on the region
+of attraction and tends to infinity at its boundary; it solves
+``Jdot = -|x|^2``, a form of Zubov's equation (``W = 1 - exp(-J)`` solves
+``Wdot = -|x|^2 (1 - W)``). A candidate trained towards ``J / j0`` has its level
+1 near the level ``j0`` of ``J``, close to the boundary for a large ``j0``.
 """
 
 from __future__ import annotations

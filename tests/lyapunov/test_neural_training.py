@@ -22,7 +22,8 @@ def _tiny(seed=0):
 def test_fit_gives_a_positive_definite_candidate_with_history():
     V = _tiny().fit(VanDerPol(1.0), DOMAIN)
     assert list(V.history_["round"]) == [0]
-    for col in ("loss", "certified_rho", "certified_share", "time_s"):
+    for col in ("loss", "fit", "outside", "zubov", "decrease", "certified_rho",
+                "certified_share", "time_s"):
         assert np.isfinite(V.history_[col]).all()
     np.testing.assert_array_equal(V.domain_, np.asarray(DOMAIN))
     gen = torch.Generator().manual_seed(0)
@@ -40,9 +41,24 @@ def test_fit_is_reproducible_under_a_fixed_random_state():
     assert a.history_["certified_rho"].tolist() == b.history_["certified_rho"].tolist()
 
 
-def test_fit_checks_the_dimension():
+def test_fit_checks_the_dimension_and_the_loss_weights():
     with pytest.raises(ValueError, match="dim"):
         NeuralLyapunov(dim=3).fit(VanDerPol(1.0))
+    with pytest.raises(ValueError, match="4 values"):
+        NeuralLyapunov(dim=2, loss_weights=(1.0, 1.0, 1.0)).fit(VanDerPol(1.0), DOMAIN)
+
+
+def test_simulated_labels_count_a_state_that_leaves_the_box_as_outside():
+    from roacert.lyapunov._zubov import simulate_cost
+
+    X = torch.tensor([[1.0, 1.0], [0.1, 0.0], [3.0, 0.0]], dtype=torch.float64)
+    conv, cost = simulate_cost(VanDerPol(1.0), X, t_end=30.0, dt=0.05, scale=3.0)
+    assert conv.tolist() == [True, True, False] and torch.isinf(cost[2])
+    # the first state's trajectory (inside the limit cycle) leaves [-1.1, 1.1]^2
+    box = (torch.full((2,), -1.1, dtype=torch.float64), torch.full((2,), 1.1,
+                                                                     dtype=torch.float64))
+    conv, _ = simulate_cost(VanDerPol(1.0), X, t_end=30.0, dt=0.05, scale=3.0, box=box)
+    assert conv.tolist() == [False, True, False]
 
 
 @pytest.mark.slow
