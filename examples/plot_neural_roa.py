@@ -2,21 +2,24 @@
 Training a neural candidate towards the region of attraction
 ============================================================
 
-The quadratic candidate of the linearization certifies less than half of the
+The quadratic candidate of the linearization certifies a small part of the
 region of attraction (ROA) of the reversed Van der Pol oscillator. A
 :class:`~roacert.lyapunov.NeuralLyapunov` candidate trained by
 :meth:`~roacert.lyapunov.NeuralLyapunov.fit` (simulated cost-to-go labels,
 Zubov's equation and rounds of counterexamples from the certifier) certifies
-most of it.
+most of it, for ``mu = 1`` and for the stiffer ``mu = 3``.
 
 Training is a heuristic and proves nothing; the certificate of each candidate
 is the run of :class:`~roacert.ROACertifier` on it (see :doc:`/certificate`).
+To keep this example to a few minutes it trains two rounds of 600 iterations;
+``python -m benchmarks neural_roa`` trains with the defaults and also checks
+each certified set by simulating states on its rim.
 """
 
 # %%
-# The system and its true region of attraction
-# --------------------------------------------
-# The ROA is the inside of the unstable limit cycle; its area comes from
+# The systems and their true regions of attraction
+# ------------------------------------------------
+# Each ROA is the inside of the unstable limit cycle; its area comes from
 # integrating the cycle (backwards in time) and the shoelace formula.
 import matplotlib.pyplot as plt
 import numpy as np
@@ -28,42 +31,46 @@ from roacert.lyapunov import NeuralLyapunov, QuadraticLyapunov
 from roacert.systems import VanDerPol
 
 torch.set_num_threads(1)
-system = VanDerPol(mu=1.0)
-true_area, _ = van_der_pol_roa_area(1.0)
-cycle = system.limit_cycle(2000)
-print(f"true ROA area {true_area:.5f}")
+cases = []
+for mu in (1.0, 3.0):
+    system = VanDerPol(mu=mu)
+    true_area, _ = van_der_pol_roa_area(mu)
+    cases.append((mu, system, true_area, system.limit_cycle(2000)))
+    print(f"mu = {mu:g}: true ROA area {true_area:.5f}")
 
 # %%
-# Two candidates, each certified at confidence 0.99
-# -------------------------------------------------
-quad = QuadraticLyapunov.from_linearization(system)
-cert_quad = ROACertifier(confidence=0.99, random_state=0).fit(system, quad)
-
-neural = NeuralLyapunov(dim=2, random_state=0, verbose=1).fit(system)
-print(neural.history_[["round", "certified_rho", "certified_share", "time_s"]])
-cert_neural = ROACertifier(confidence=0.99, random_state=0).fit(system, neural)
-
-# %%
-# Certified areas on a fine grid
-# ------------------------------
-xs, ys = np.linspace(-2.6, 2.6, 400), np.linspace(-3.3, 3.3, 400)
-X1, X2 = np.meshgrid(xs, ys)
-grid = torch.as_tensor(np.stack([X1, X2], -1).reshape(-1, 2))
-cell = (xs[1] - xs[0]) * (ys[1] - ys[0])
-fig, ax = plt.subplots(figsize=(6, 6))
-ax.fill(cycle[:, 0], cycle[:, 1], color="0.85", label=f"true ROA ({true_area:.2f})")
-for V, cert, color, name in [(quad, cert_quad, "tab:blue", "quadratic"),
-                             (neural, cert_neural, "tab:red", "neural")]:
-    with torch.no_grad():
-        values = V(grid).numpy().reshape(X1.shape)
-    share = (values <= cert.certified_rho_).sum() * cell / true_area
-    ax.contour(X1, X2, values, levels=[cert.certified_rho_], colors=color)
-    ax.plot([], [], color=color, label=f"{name}: {100 * share:.1f}% certified")
-ax.set_xlabel("$x_1$")
-ax.set_ylabel("$x_2$")
-ax.legend(loc="upper right", fontsize=8)
-ax.set_title("reversed Van der Pol, mu = 1")
+# Two candidates per system, each certified at confidence 0.99
+# -----------------------------------------------------------
+# The certified area is counted on a 400 x 400 grid of the certifier's own
+# membership test, :meth:`~roacert.ROACertifier.predict`.
+fig, axes = plt.subplots(1, 2, figsize=(11, 5.5))
+rows = []
+for ax, (mu, system, true_area, cycle) in zip(axes, cases, strict=True):
+    half = 1.1 * np.abs(cycle).max(0)
+    xs, ys = (np.linspace(-half[k], half[k], 400) for k in range(2))
+    X1, X2 = np.meshgrid(xs, ys)
+    grid = np.stack([X1, X2], -1).reshape(-1, 2)
+    cell = (xs[1] - xs[0]) * (ys[1] - ys[0])
+    ax.fill(cycle[:, 0], cycle[:, 1], color="0.85", label=f"true ROA (area {true_area:.2f})")
+    quad = QuadraticLyapunov.from_linearization(system)
+    neural = NeuralLyapunov(dim=2, n_rounds=2, n_iter=600, random_state=0).fit(system)
+    for V, color, name in [(quad, "tab:blue", "quadratic"), (neural, "tab:red", "neural")]:
+        cert = ROACertifier(confidence=0.99, random_state=0).fit(system, V)
+        inside = cert.predict(grid).reshape(X1.shape)
+        share = inside.sum() * cell / true_area
+        rows.append((mu, name, cert.certified_rho_, share))
+        ax.contour(X1, X2, inside.astype(float), levels=[0.5], colors=color)
+        ax.plot([], [], color=color, label=f"{name}: {100 * share:.1f}% certified")
+    ax.set_xlabel("$x_1$")
+    ax.set_ylabel("$x_2$")
+    ax.legend(loc="upper right", fontsize=8)
+    ax.set_title(f"reversed Van der Pol, mu = {mu:g}")
+fig.tight_layout()
 plt.show()
+
+print("| mu | candidate | certified level | certified share |")
+for mu, name, rho, share in rows:
+    print(f"| {mu:g} | {name} | {rho:.4g} | {100 * share:.1f}% |")
 
 # %%
 # The certified sets are sublevel sets ``{V <= rho}``: the neural candidate's

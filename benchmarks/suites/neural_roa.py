@@ -2,8 +2,9 @@
 
 For each case, ``NeuralLyapunov(...).fit(system)`` trains a candidate (a heuristic)
 and ``ROACertifier(confidence=0.99).fit(system, V)`` certifies its largest level.
-The certified set ``{V <= rho}`` is then measured independently: its area on a
-fine grid of ``V`` against the true area of the region of attraction, and 200
+The certified set (the star-shaped component of ``{V <= rho}``) is then measured
+independently: its area on a 400 x 400 grid of ``ROACertifier.predict`` against
+the true area of the region of attraction, and 200
 states just inside its rim (``V = 0.999 rho`` on rays at equal angles) simulated
 with RK4: every one must converge to the origin.
 
@@ -15,9 +16,11 @@ vdp1, vdp3
     integration, shoelace).
 two-machine
     :class:`~roacert.systems.TwoMachinePower` in the domain ``[-2, 3] x [-3, 1.5]``;
-    true area in the domain by simulation on a grid
-    (:func:`roacert.ground_truth.simulated_roa_area_2d`), and the share of it
-    covered by the certified set's part inside the domain.
+    true area in the domain from the stable manifold of the saddle
+    (:func:`roacert.ground_truth.two_machine_roa_area`), and the share of it
+    covered by the certified set's part inside the domain. The grid cells of the
+    certified set are simulated (RK4, 40 s): those that do not converge are
+    counted.
 
 Usage::
 
@@ -33,7 +36,7 @@ import numpy as np
 import torch
 
 from roacert import ROACertifier
-from roacert.ground_truth import simulated_roa_area_2d, van_der_pol_roa_area
+from roacert.ground_truth import two_machine_roa_area, van_der_pol_roa_area
 from roacert.lyapunov import NeuralLyapunov
 from roacert.lyapunov._zubov import simulate_cost
 from roacert.systems import TwoMachinePower, VanDerPol
@@ -49,20 +52,20 @@ TWO_MACHINE_DOMAIN = ((-2.0, -3.0), (3.0, 1.5))
 
 def make_case(name):
     """System, training domain (None: the default), measuring box, true area, error,
-    grid labels of the true region (None: from the limit cycle), training parameters."""
+    training parameters."""
     if name in ("vdp1", "vdp3"):
         mu = 1.0 if name == "vdp1" else 3.0
         system = VanDerPol(mu)
         cycle = system.limit_cycle(4000)
         half = 1.1 * np.abs(cycle).max(0)
         area, err = van_der_pol_roa_area(mu)
-        return system, None, (-half, half), area, err, None, {}
+        return system, None, (-half, half), area, err, {}
     if name == "two-machine":
         system = TwoMachinePower()
         low, high = map(np.asarray, TWO_MACHINE_DOMAIN)
-        area, err, inside = simulated_roa_area_2d(system, low, high, n_grid=400)
+        area, err = two_machine_roa_area(low, high)
         # slow decay (rate 0.25): a longer horizon for the simulated labels
-        return system, [low, high], (low, high), area, err, inside, {"t_end": 60.0}
+        return system, [low, high], (low, high), area, err, {"t_end": 60.0}
     raise ValueError(f"unknown case {name!r}")
 
 
@@ -84,7 +87,7 @@ def rim_states(V, rho, n=200, share=0.999, r_max=50.0):
 
 
 def evaluate(name, args):
-    system, domain, (low, high), true_area, true_err, inside, kw = make_case(name)
+    system, domain, (low, high), true_area, true_err, kw = make_case(name)
     torch.manual_seed(0)
     t0 = time.perf_counter()
     V = NeuralLyapunov(dim=2, random_state=args.seed, n_rounds=args.rounds,
@@ -98,8 +101,7 @@ def evaluate(name, args):
     h = (np.asarray(high) - np.asarray(low)) / n
     xs, ys = (low[k] + h[k] * (np.arange(n) + 0.5) for k in range(2))
     grid = torch.as_tensor(np.stack(np.meshgrid(xs, ys), -1).reshape(-1, 2))
-    with torch.no_grad():
-        in_set = (V(grid) <= rho).numpy()
+    in_set = cert.predict(grid.numpy())
     area = float(in_set.sum() * h[0] * h[1])
     rim = rim_states(V, rho)
     conv, _ = simulate_cost(system, rim, t_end=60.0, dt=0.01,
@@ -107,13 +109,12 @@ def evaluate(name, args):
     # rim states outside the box: the certified set extends beyond the domain (the
     # area and share count its part inside the box only)
     beyond = int((~((rim.numpy() >= low) & (rim.numpy() <= high)).all(1)).sum())
-    if inside is not None:  # labels on the same grid as the true area
-        if inside.shape != (n, n):
-            raise ValueError(f"the true area's grid is {inside.shape}: use --n-grid "
-                             f"{inside.shape[0]}")
-        wrong = int((in_set & ~inside.reshape(-1)).sum())
-    else:
+    if isinstance(system, VanDerPol):  # inside the limit cycle
         wrong = int((in_set & ~system.in_roa(grid.numpy())).sum())
+    else:
+        conv_cells, _ = simulate_cost(system, grid[torch.as_tensor(in_set)], t_end=40.0,
+                                      dt=0.05, scale=float(np.max(high - low)) / 2)
+        wrong = int((~conv_cells).sum())
     return dict(case=name, true_area=true_area, true_err=true_err, rho=rho, area=area,
                 share=area / true_area, t_syn=t_syn, t_cert=t_cert,
                 rim_ok=int(conv.sum()), rim_n=len(rim), wrong=wrong, beyond=beyond,

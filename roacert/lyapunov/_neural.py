@@ -80,8 +80,8 @@ class NeuralLyapunov(BaseEstimator, torch.nn.Module):
         Horizon and RK4 step of the simulations.
     certifier : ROACertifier or None, default=None
         Certifier of each round (cloned, seeded from ``random_state``); None uses
-        ``ROACertifier(sampler=LangevinSampler(n_chains=256),
-        search=BisectionSearch(rtol=0.02), confirm=False, confidence=0.99)``.
+        ``ROACertifier(sampler=LangevinSampler(n_chains=128),
+        search=BisectionSearch(rtol=0.05), confirm=False, confidence=0.99)``.
     device : str or torch.device, default="cpu"
         Where :meth:`fit` trains (the network is moved there).
     verbose : int, default=0
@@ -160,8 +160,8 @@ class NeuralLyapunov(BaseEstimator, torch.nn.Module):
                  eps=0.01, r_rows=None, norm="l2", random_state=None,
                  dtype=torch.float64, n_rounds=3, n_iter=1000, lr=3e-3, level_quantile=0.98,
                  margin=0.5, loss_weights=(1.0, 10.0, 0.1, 3.0), n_samples=4000,
-                 n_collocation=1000, batch_size=2000, t_end=30.0, dt=0.02, certifier=None, device="cpu",
-                 verbose=0):
+                 n_collocation=1000, batch_size=2000, t_end=30.0, dt=0.02, certifier=None,
+                 device="cpu", verbose=0):
         torch.nn.Module.__init__(self)
         self.dim = dim
         self.hidden_sizes = hidden_sizes
@@ -291,8 +291,8 @@ class NeuralLyapunov(BaseEstimator, torch.nn.Module):
         sim["scale"] = float((high - low).abs().max()) / 2.0
         certifier = self.certifier
         if certifier is None:
-            certifier = ROACertifier(sampler=LangevinSampler(n_chains=256),
-                                     search=BisectionSearch(rtol=0.02), confirm=False,
+            certifier = ROACertifier(sampler=LangevinSampler(n_chains=128),
+                                     search=BisectionSearch(rtol=0.05), confirm=False,
                                      confidence=0.99)
         self.to(self.device)
         history, self.best_round_ = train_rounds(
@@ -300,8 +300,8 @@ class NeuralLyapunov(BaseEstimator, torch.nn.Module):
             n_samples=int(self.n_samples), n_collocation=int(self.n_collocation),
             batch_size=int(self.batch_size),
             n_rounds=int(self.n_rounds), n_iter=int(self.n_iter), lr=float(self.lr),
-            level_quantile=float(self.level_quantile), margin=float(self.margin), weights=weights, sim=sim,
-            certifier=certifier, generator=gen, verbose=self.verbose)
+            level_quantile=float(self.level_quantile), margin=float(self.margin),
+            weights=weights, sim=sim, certifier=certifier, generator=gen, verbose=self.verbose)
         self.history_ = pd.DataFrame(history)
         return self
 
