@@ -80,7 +80,8 @@ class NeuralLyapunov(BaseEstimator, torch.nn.Module):
         Horizon and RK4 step of the simulations.
     certifier : ROACertifier or None, default=None
         Certifier of each round (cloned, seeded from ``random_state``); None uses
-        ``ROACertifier(sampler=LangevinSampler(n_chains=128),
+        ``ROACertifier(sampler=LangevinSampler(n_chains=128, n_steps=150,
+        n_polish_steps=300),
         search=BisectionSearch(rtol=0.05), confirm=False, confidence=0.99)``.
     device : str or torch.device, default="cpu"
         Where :meth:`fit` trains (the network is moved there).
@@ -291,7 +292,8 @@ class NeuralLyapunov(BaseEstimator, torch.nn.Module):
         sim["scale"] = float((high - low).abs().max()) / 2.0
         certifier = self.certifier
         if certifier is None:
-            certifier = ROACertifier(sampler=LangevinSampler(n_chains=128),
+            certifier = ROACertifier(sampler=LangevinSampler(n_chains=128, n_steps=150,
+                                                             n_polish_steps=300),
                                      search=BisectionSearch(rtol=0.05), confirm=False,
                                      confidence=0.99)
         self.to(self.device)

@@ -22,7 +22,7 @@ __all__ = ["train_rounds"]
 _CLOUD, _CLOUD_SPREAD = 16, 0.02
 # random states screened for Vdot >= 0 inside the target level after each round (at
 # most; 5 per training state below that)
-_N_SCREEN = 20000
+_N_SCREEN = 10000
 # the frame of states outside the domain (labelled outside): its width, as a share of
 # the domain's, and its number of states per labelled state
 _FRAME_WIDTH, _FRAME_SHARE = 0.1, 0.1
