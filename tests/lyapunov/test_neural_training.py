@@ -68,8 +68,7 @@ def test_trained_candidate_certifies_most_of_the_true_roa():
     cert = ROACertifier(confidence=0.99, random_state=0).fit(system, V)
     xs, ys = np.linspace(-2.6, 2.6, 400), np.linspace(-3.3, 3.3, 400)
     grid = torch.as_tensor(np.stack(np.meshgrid(xs, ys), -1).reshape(-1, 2))
-    with torch.no_grad():
-        inside = (V(grid) <= cert.certified_rho_).numpy()
+    inside = cert.predict(grid.numpy())
     area = inside.sum() * (xs[1] - xs[0]) * (ys[1] - ys[0])
     assert area / system.roa_area() > 0.9
     assert system.in_roa(grid.numpy()[inside]).all()
