@@ -11,7 +11,7 @@ most of it, for ``mu = 1`` and for the stiffer ``mu = 3``.
 
 Training is a heuristic and proves nothing; the certificate of each candidate
 is the run of :class:`~roacert.ROACertifier` on it (see :doc:`/certificate`).
-To keep this example to a few minutes it trains two rounds of 400 iterations;
+To keep this example to a few minutes it trains one round of 500 iterations;
 ``python -m benchmarks neural_roa`` trains with the defaults and also checks
 each certified set by simulating states on its rim.
 """
@@ -53,7 +53,7 @@ for ax, (mu, system, true_area, cycle) in zip(axes, cases, strict=True):
     cell = (xs[1] - xs[0]) * (ys[1] - ys[0])
     ax.fill(cycle[:, 0], cycle[:, 1], color="0.85", label=f"true ROA (area {true_area:.2f})")
     quad = QuadraticLyapunov.from_linearization(system)
-    neural = NeuralLyapunov(dim=2, n_rounds=2, n_iter=400, random_state=0).fit(system)
+    neural = NeuralLyapunov(dim=2, n_rounds=1, n_iter=500, random_state=0).fit(system)
     for V, color, name in [(quad, "tab:blue", "quadratic"), (neural, "tab:red", "neural")]:
         cert = ROACertifier(confidence=0.99, random_state=0).fit(system, V)
         inside = cert.predict(grid).reshape(X1.shape)

@@ -133,7 +133,7 @@ def test_two_machine_area_agrees_with_simulation_on_a_grid():
     from roacert.ground_truth import simulated_roa_area_2d, two_machine_roa_area
     from roacert.systems import TwoMachinePower
 
-    area, error = two_machine_roa_area()
+    area, error = two_machine_roa_area(max_step=0.01)
     assert error < 1e-3
     grid, grid_error, _ = simulated_roa_area_2d(TwoMachinePower(), (-2.0, -3.0), (3.0, 1.5),
                                                 n_grid=80, t_end=40.0, dt=0.05)
