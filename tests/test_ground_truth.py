@@ -153,3 +153,17 @@ def test_separable_power_exact_level(factory):
         assert case.exact("boundary", rho) == pytest.approx(rho * case.exact("sublevel", rho))
     assert case.exact("sublevel", case.rho_star) == pytest.approx(0.0, abs=1e-12)
     assert case.on_peak(case.peak[None])[0]
+
+
+def test_two_machine_area_agrees_with_simulation_on_a_grid():
+    from roacert.ground_truth import simulated_roa_area_2d, two_machine_roa_area
+    from roacert.systems import TwoMachinePower
+
+    area, error = two_machine_roa_area(max_step=0.01)
+    assert error < 1e-3
+    grid, grid_error, _ = simulated_roa_area_2d(TwoMachinePower(), (-2.0, -3.0), (3.0, 1.5),
+                                                n_grid=80, t_end=40.0, dt=0.05)
+    assert abs(grid - area) <= grid_error
+    # a box inside the region: its whole area
+    inner, _ = two_machine_roa_area((-0.2, -0.2), (0.2, 0.2), max_step=0.05)
+    assert np.isclose(inner, 0.16, rtol=1e-12)

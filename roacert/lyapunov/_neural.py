@@ -37,9 +37,9 @@ class NeuralLyapunov(BaseEstimator, torch.nn.Module):
     ----------
     dim : int
         State dimension.
-    hidden_sizes : tuple of int, default=(32, 32)
+    hidden_sizes : tuple of int, default=(64, 64)
         Widths of the hidden layers of ``phi``.
-    n_outputs : int, default=1
+    n_outputs : int, default=8
         Outputs of ``phi``.
     activation : {"tanh", "softplus", "leaky_relu", "relu"}, default="tanh"
         Activation of the hidden layers. ``"tanh"`` and ``"softplus"`` make ``V``
@@ -58,27 +58,33 @@ class NeuralLyapunov(BaseEstimator, torch.nn.Module):
         Precision of the weights; evaluate ``V`` on states of this dtype.
     n_rounds : int, default=3
         Training rounds of :meth:`fit`, each followed by a certification.
-    n_iter : int, default=800
+    n_iter : int, default=1000
         Adam iterations per round.
     lr : float, default=3e-3
         Adam learning rate.
-    alpha : float or "auto", default="auto"
-        Scale of ``W = tanh(alpha V)``; ``"auto"`` is 2 over the 90% quantile of
-        the simulated cost to go of the converging training states.
-    margin : float, default=0.1
-        The decrease term asks ``Vdot <= -margin |x|^2`` inside the target level.
-    loss_weights : tuple of 3 floats, default=(1.0, 0.1, 0.1)
-        Weights of the fit, Zubov and decrease terms.
+    level_quantile : float, default=0.98
+        ``V`` is trained towards ``J / j0``, with ``J`` the simulated cost to go
+        and ``j0`` this quantile of ``J`` over the converging training states: the
+        level 1 of the target encloses this share of them.
+    margin : float, default=0.5
+        The decrease term asks ``Vdot <= -margin |x|^2 / j0`` (the target has
+        ``Vdot = -|x|^2 / j0``) below 1.3 times the target level.
+    loss_weights : tuple of 4 floats, default=(1.0, 10.0, 0.1, 3.0)
+        Weights of the fit, outside, Zubov and decrease terms.
     n_samples : int, default=4000
         Simulated (labelled) training states, uniform in the domain.
-    n_collocation : int, default=2000
-        Fresh unlabelled states per iteration (Zubov and decrease terms).
+    n_collocation : int, default=1000
+        Fresh unlabelled states per iteration (Zubov and decrease terms), half of
+        them drawn near the target level.
+    batch_size : int, default=2000
+        Labelled states per iteration (drawn with replacement).
     t_end, dt : float, default=30.0, 0.02
         Horizon and RK4 step of the simulations.
     certifier : ROACertifier or None, default=None
         Certifier of each round (cloned, seeded from ``random_state``); None uses
-        ``ROACertifier(sampler=LangevinSampler(n_chains=256),
-        search=BisectionSearch(rtol=0.02), confirm=False, confidence=0.99)``.
+        ``ROACertifier(sampler=LangevinSampler(n_chains=128, n_steps=150,
+        n_polish_steps=300),
+        search=BisectionSearch(rtol=0.05), confirm=False, confidence=0.99)``.
     device : str or torch.device, default="cpu"
         Where :meth:`fit` trains (the network is moved there).
     verbose : int, default=0
@@ -93,8 +99,8 @@ class NeuralLyapunov(BaseEstimator, torch.nn.Module):
         ``rho_target``, ``certified_rho``, ``certified_share``, ``time_s``...).
     domain_ : ndarray of shape (2, dim)
         Lower and upper corners of the training box.
-    alpha_ : float
-        The ``alpha`` used.
+    j0_ : float
+        The ``j0`` used (the simulated cost to go of the target's level 1).
     best_round_ : int
         The round whose weights were kept (largest certified share).
 
@@ -140,11 +146,12 @@ class NeuralLyapunov(BaseEstimator, torch.nn.Module):
         "n_rounds": [Interval(Integral, 1, None, closed="left")],
         "n_iter": [Interval(Integral, 0, None, closed="left")],
         "lr": [Interval(Real, 0, None, closed="neither")],
-        "alpha": [Interval(Real, 0, None, closed="neither"), StrOptions({"auto"})],
+        "level_quantile": [Interval(Real, 0, 1, closed="right")],
         "margin": [Interval(Real, 0, None, closed="left")],
         "loss_weights": ["array-like"],
         "n_samples": [Interval(Integral, 1, None, closed="left")],
         "n_collocation": [Interval(Integral, 0, None, closed="left")],
+        "batch_size": [Interval(Integral, 1, None, closed="left")],
         "t_end": [Interval(Real, 0, None, closed="neither")],
         "dt": [Interval(Real, 0, None, closed="neither")],
         "certifier": [HasMethods(["fit", "get_params"]), None],
@@ -152,12 +159,12 @@ class NeuralLyapunov(BaseEstimator, torch.nn.Module):
         "verbose": [Interval(Integral, 0, None, closed="left"), "boolean"],
     }
 
-    def __init__(self, *, dim, hidden_sizes=(32, 32), n_outputs=1, activation="tanh",
+    def __init__(self, *, dim, hidden_sizes=(64, 64), n_outputs=8, activation="tanh",
                  eps=0.01, r_rows=None, norm="l2", random_state=None,
-                 dtype=torch.float64, n_rounds=3, n_iter=800, lr=3e-3, alpha="auto",
-                 margin=0.1, loss_weights=(1.0, 0.1, 0.1), n_samples=4000,
-                 n_collocation=2000, t_end=30.0, dt=0.02, certifier=None, device="cpu",
-                 verbose=0):
+                 dtype=torch.float64, n_rounds=3, n_iter=1000, lr=3e-3, level_quantile=0.98,
+                 margin=0.5, loss_weights=(1.0, 10.0, 0.1, 3.0), n_samples=4000,
+                 n_collocation=1000, batch_size=2000, t_end=30.0, dt=0.02, certifier=None,
+                 device="cpu", verbose=0):
         torch.nn.Module.__init__(self)
         self.dim = dim
         self.hidden_sizes = hidden_sizes
@@ -171,11 +178,12 @@ class NeuralLyapunov(BaseEstimator, torch.nn.Module):
         self.n_rounds = n_rounds
         self.n_iter = n_iter
         self.lr = lr
-        self.alpha = alpha
+        self.level_quantile = level_quantile
         self.margin = margin
         self.loss_weights = loss_weights
         self.n_samples = n_samples
         self.n_collocation = n_collocation
+        self.batch_size = batch_size
         self.t_end = t_end
         self.dt = dt
         self.certifier = certifier
@@ -221,28 +229,37 @@ class NeuralLyapunov(BaseEstimator, torch.nn.Module):
     def fit(self, system, domain=None):
         """Train the weights so that a certified sublevel set approaches the ROA.
 
-        Each round runs ``n_iter`` Adam steps on three terms: the squared error
-        of ``W = tanh(alpha V)`` to ``tanh(alpha J)`` on simulated states (``J``
-        the cost to go ``int |x(t)|^2 dt`` by RK4, 1 for states that do not
-        converge), the residual of Zubov's equation
-        ``grad W . f = -alpha |x|^2 (1 - W^2)`` on fresh collocation states, and
-        the violation of ``Vdot <= -margin |x|^2`` inside the target level (the
-        largest level below every non-converging state). Then the round's
-        ``certifier`` certifies ``V``; the counterexamples of its rejected
-        levels (with a cloud of states around each) and the states with
-        ``Vdot >= 0`` inside the target level are simulated and added to the
-        training states. The weights of the round with the largest certified
-        share of the simulated ROA are kept.
+        States uniform in the domain are simulated (RK4): ``J``, the cost to go
+        ``int |x(t)|^2 dt``, is finite for those that converge to the origin
+        without leaving the domain, and tends to infinity at the boundary of the
+        region of attraction. As many states again are drawn about those near
+        that boundary, and a frame of states just outside the domain is labelled
+        outside. Each round runs ``n_iter`` Adam steps (minibatches, a cosine
+        learning rate) on four terms: the squared error of ``log V`` to
+        ``log(J / j0)`` (``j0`` the ``level_quantile`` of ``J``); ``V >= 1.15`` on
+        the states that do not converge or have ``J > 1.15 j0``; the relative
+        residual of ``Vdot = -|x|^2 / j0`` (the equation ``J / j0`` solves); and
+        ``Vdot <= -margin |x|^2 / j0`` below 1.3 times the target level, on fresh
+        collocation states of which half lie near that level and a tenth near
+        the origin. Then the round's ``certifier`` certifies ``V``; the
+        counterexamples of its rejected levels (with a cloud of states around
+        each) and the states with ``Vdot >= 0`` inside the target level are
+        simulated and added to the training states. The weights of the round
+        with the largest certified share of the simulated region are kept.
 
         Training is a heuristic and proves nothing. Certify the result with
         :class:`~roacert.ROACertifier` (see :doc:`/certificate`): its
         counterexamples are exact, its certified level holds at its confidence.
+        That the certified set lies in the domain is not part of the
+        certificate: check it, as ``benchmarks/suites/neural_roa.py`` does.
 
         Parameters
         ----------
         system : callable with int attribute ``dim``
         domain : array-like of shape (2, dim) or None, default=None
-            Lower and upper corners of the box of training states. None: a box
+            Lower and upper corners of the box of training states; the target
+            set is the part of the region of attraction whose trajectories stay
+            in it. None: a box
             from simulation (states uniform in ``[-1, 1]^dim``; while the
             converging ones reach within 10% of the box's edge the box is doubled,
             at most 6 times; the domain is their bounding box grown by 25%).
@@ -262,8 +279,8 @@ class NeuralLyapunov(BaseEstimator, torch.nn.Module):
             raise ValueError(f"system.dim = {system.dim} but the candidate has dim = "
                              f"{self.dim}")
         weights = tuple(float(w) for w in self.loss_weights)
-        if len(weights) != 3:
-            raise ValueError(f"loss_weights needs 3 values, got {self.loss_weights!r}")
+        if len(weights) != 4:
+            raise ValueError(f"loss_weights needs 4 values, got {self.loss_weights!r}")
         rng = check_random_state(self.random_state)
         rng.randint(np.iinfo(np.int32).max)  # the seed of the initial weights
         gen = torch.Generator().manual_seed(int(rng.randint(np.iinfo(np.int32).max)))
@@ -277,16 +294,18 @@ class NeuralLyapunov(BaseEstimator, torch.nn.Module):
         sim["scale"] = float((high - low).abs().max()) / 2.0
         certifier = self.certifier
         if certifier is None:
-            certifier = ROACertifier(sampler=LangevinSampler(n_chains=256),
-                                     search=BisectionSearch(rtol=0.02), confirm=False,
+            certifier = ROACertifier(sampler=LangevinSampler(n_chains=128, n_steps=150,
+                                                             n_polish_steps=300),
+                                     search=BisectionSearch(rtol=0.05), confirm=False,
                                      confidence=0.99)
         self.to(self.device)
         history, self.best_round_ = train_rounds(
             self, system, low=low.to(self.device), high=high.to(self.device),
             n_samples=int(self.n_samples), n_collocation=int(self.n_collocation),
+            batch_size=int(self.batch_size),
             n_rounds=int(self.n_rounds), n_iter=int(self.n_iter), lr=float(self.lr),
-            alpha=self.alpha, margin=float(self.margin), weights=weights, sim=sim,
-            certifier=certifier, generator=gen, verbose=self.verbose)
+            level_quantile=float(self.level_quantile), margin=float(self.margin),
+            weights=weights, sim=sim, certifier=certifier, generator=gen, verbose=self.verbose)
         self.history_ = pd.DataFrame(history)
         return self
 
