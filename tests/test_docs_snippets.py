@@ -26,7 +26,8 @@ BLOCKS = {
     ("docs/getting_started.rst", 0): "run",
     ("docs/getting_started.rst", 1): "run",
     ("docs/getting_started.rst", 2): "cli",
-    ("docs/user_guide.rst", 0): "dask",
+    ("docs/user_guide.rst", 0): "run",
+    ("docs/user_guide.rst", 1): "dask",
 }
 
 
@@ -168,12 +169,19 @@ def test_getting_started_shell(tmp_path, monkeypatch, capsys):
     assert 0.9 < record["certified_rho"] <= 1.0
 
 
+def test_user_guide_validation(tmp_path, monkeypatch):
+    ns = _run_file("docs/user_guide.rst", tmp_path, monkeypatch)
+    report = ns["report"]
+    assert report.n_converged == report.n_simulated > 0
+    assert report.multistart_max < 0
+
+
 def test_user_guide_dask_logging():
     dask = pytest.importorskip("dask")
-    block = python_blocks("docs/user_guide.rst")[0]
+    block = python_blocks("docs/user_guide.rst")[1]
     before = dask.config.get("logging", default={})
     try:
-        exec(compile(block, "docs/user_guide.rst[0]", "exec"), {})
+        exec(compile(block, "docs/user_guide.rst[1]", "exec"), {})
         assert dask.config.get("logging")["distributed.worker.state_machine"] == "error"
     finally:
         dask.config.set({"logging": before})
