@@ -64,7 +64,7 @@ def min_detectable_share(n_chains, confidence):
     --------
     >>> from roacert._level_test import min_detectable_share
     >>> round(min_detectable_share(1024, 0.99), 5)
-    0.0045
+    0.00449
     """
     n = max(int(n_chains), 1)
     return float(-np.expm1(np.log1p(-float(confidence)) / n))
