@@ -40,7 +40,7 @@ for mu in (1.0, 3.0):
 
 # %%
 # Two candidates per system, each certified at confidence 0.99
-# -----------------------------------------------------------
+# ------------------------------------------------------------
 # The certified area is counted on a 400 x 400 grid of the certifier's own
 # membership test, :meth:`~roacert.ROACertifier.predict`.
 fig, axes = plt.subplots(1, 2, figsize=(11, 5.5))
