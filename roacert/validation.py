@@ -267,9 +267,12 @@ class ValidationReport:
 
     @property
     def passed(self):
-        """Every simulated state converged and the optimiser found no violation."""
-        return (self.n_converged == self.n_simulated
-                and not self.multistart_max >= -self.kappa)
+        """Every simulated state converged, and the optimiser ended inside the set at
+        least once and found no violation there (an optimiser that never ended inside
+        the set checked nothing, and does not pass)."""
+        return (self.n_simulated > 0 and self.n_converged == self.n_simulated
+                and bool(np.isfinite(self.multistart_max))
+                and self.multistart_max < -self.kappa)
 
     def summary(self):
         """One line: the counts and the optimiser's maximum."""
@@ -277,7 +280,9 @@ class ValidationReport:
                 f"states converged ({self.n_rim_converged}/{self.n_rim} on the rim); "
                 f"multistart max of the monitored quantity {self.multistart_max:.6g} "
                 f"over {self.n_starts} starts"
-                + ("" if self.passed else " -- VIOLATION"))
+                + ("" if self.passed else " -- VIOLATION"
+                   if self.multistart_max >= -self.kappa or self.n_converged < self.n_simulated
+                   else " -- INCOMPLETE: no optimiser run ended inside the set"))
 
 
 def validate_certificate(certifier, system, V, *, n_simulate=2000, n_starts=64,

@@ -92,3 +92,13 @@ def test_validation_passes_a_sound_level_and_catches_a_wrong_one(vdp_certificate
         cert.certified_rho_ = rho
     assert not wrong.passed and wrong.multistart_max > 0
     assert "VIOLATION" in wrong.summary()
+
+
+def test_an_optimiser_that_never_ends_inside_the_set_does_not_pass():
+    from roacert.validation import ValidationReport
+
+    report = ValidationReport(rho=1.0, n_simulated=10, n_converged=10, n_rim=5,
+                              n_rim_converged=5, worst_simulated=None,
+                              multistart_max=-np.inf, multistart_argmax=None, n_starts=4)
+    assert not report.passed
+    assert "INCOMPLETE" in report.summary()

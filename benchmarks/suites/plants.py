@@ -118,7 +118,11 @@ def run(args):
             lo, hi = wilson(k, n)
             false_claims = int(np.sum(inside & ~converged))
             share = f"{k / max(n, 1):.4f} ({lo:.4f}-{hi:.4f})"
-            check = "pass" if rep.passed and not false_claims else "FAIL"
+            if false_claims or rep.n_converged < rep.n_simulated or \
+                    rep.multistart_max >= -rep.kappa:
+                check = "FAIL"
+            else:  # "incomplete": no SLSQP run ended inside the set
+                check = "pass" if rep.passed else "incomplete"
             print(f"{name:<9} {system.dim:>3} {time_kind:<4} {seed:>4} "
                   f"{cert.certified_rho_:>10.4g} {fit_s:>6.1f} "
                   f"{rep.n_converged:>5}/{rep.n_simulated:<5} "
