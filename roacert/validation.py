@@ -30,6 +30,7 @@ from sklearn.utils import check_random_state
 from sklearn.utils.validation import check_is_fitted
 
 from roacert.systems import is_discrete, jacobian_at_origin
+from roacert.systems._discrete import explicit_step
 
 __all__ = ["ValidationReport", "monitored_quantity", "multistart_maximum",
            "sample_certified_set", "simulate", "validate_certificate"]
@@ -137,14 +138,7 @@ def simulate(system, X, *, horizon=None, dt=0.01, batch=4096):
                 xa = x[alive]
                 if not len(xa):
                     break
-                if discrete:
-                    xn = system(xa)
-                else:
-                    k1 = system(xa)
-                    k2 = system(xa + 0.5 * dt * k1)
-                    k3 = system(xa + 0.5 * dt * k2)
-                    k4 = system(xa + dt * k3)
-                    xn = xa + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+                xn = system(xa) if discrete else explicit_step(system, xa, dt, "rk4")
                 x[alive] = xn
                 gone = ~torch.isfinite(xn).all(1) | (
                     torch.linalg.vector_norm(xn, dim=1) > _DIVERGED_FACTOR * r0[alive])
