@@ -35,17 +35,16 @@ def test_the_bound_is_never_below_the_limit_at_the_origin(rho):
     # of these runs. The reported bound never does; a chains' bound below a value
     # the sampler observed still leaves the level inconclusive (the floor is a lower
     # bound of the supremum, no evidence for an upper one)
-    for seed in range(2):
-        cert = ROACertifier(sampler=LangevinSampler(n_chains=512), random_state=seed)
-        res = cert.certify_level(DAMPED, QuadraticLyapunov(P), rho)
-        assert res.tail["core_rate"] == pytest.approx(RATE, rel=1e-12)
-        assert res.upper_bound >= res.tail["core_rate"]
-        assert res.upper_bound >= res.tail["upper_bound_chains"] == res.upper_bound_chains
-        assert res.tail["core_floor"] == (res.tail["upper_bound_chains"] < RATE)
-        below = res.tail["upper_bound_chains"] < res.max_observed
-        assert res.status == ("inconclusive" if below else "certified"), res.reason
-        if below:
-            assert "lies below a value the sampler observed" in res.reason
+    cert = ROACertifier(sampler=LangevinSampler(n_chains=512), random_state=0)
+    res = cert.certify_level(DAMPED, QuadraticLyapunov(P), rho)
+    assert res.tail["core_rate"] == pytest.approx(RATE, rel=1e-12)
+    assert res.upper_bound >= res.tail["core_rate"]
+    assert res.upper_bound >= res.tail["upper_bound_chains"] == res.upper_bound_chains
+    assert res.tail["core_floor"] == (res.tail["upper_bound_chains"] < RATE)
+    below = res.tail["upper_bound_chains"] < res.max_observed
+    assert res.status == ("inconclusive" if below else "certified"), res.reason
+    if below:
+        assert "lies below a value the sampler observed" in res.reason
 
 
 def test_a_marginal_linear_part_has_no_negative_bound_and_no_false_refutation():

@@ -1,9 +1,10 @@
-"""Run every gallery example headless in a subprocess (``MPLBACKEND=Agg``).
+"""Run every gallery example headless (``MPLBACKEND=Agg``).
 
 Each example must exit 0 and leave at least one figure open (the runner saves
 them, so a figure that cannot be drawn fails too). The cheapest example (see
-``FAST``) runs by default; the others are marked ``slow``, one subprocess each: run
-them with ``pytest -m slow tests/test_examples.py``.
+``FAST``) runs by default, in the test's process (no second import of torch and
+roacert); the others are marked ``slow``, one subprocess each: run them with
+``pytest -m slow tests/test_examples.py``.
 """
 
 import os
@@ -46,16 +47,40 @@ def _run_headless(paths, tmp_path):
     # this checkout's roacert, whatever is installed (the runner changes folder)
     path = os.pathsep.join(filter(None, [str(EXAMPLES.parent), os.environ.get("PYTHONPATH")]))
     env = dict(os.environ, MPLBACKEND="Agg", PYTHONPATH=path)
-    outs = [tmp_path / p.stem for p in paths]
-    for out in outs:
-        out.mkdir()
-    args = [str(a) for pair in zip(paths, outs, strict=True) for a in pair]
+    args, outs = _runner_args(paths, tmp_path)
     proc = subprocess.run([sys.executable, "-c", RUNNER, *args],
                           capture_output=True, text=True, timeout=600, env=env)
     assert proc.returncode == 0, proc.stderr[-3000:]
+    _check_figures(paths, outs, proc.stdout)
+
+
+def _run_in_process(paths, tmp_path, monkeypatch, capsys):
+    """The runner of :func:`_run_headless` in this process, then the same checks."""
+    import matplotlib.pyplot as plt
+
+    args, outs = _runner_args(paths, tmp_path)
+    monkeypatch.chdir(tmp_path)  # the runner changes folder and stubs plt.show
+    monkeypatch.setattr(plt, "show", plt.show)
+    monkeypatch.setattr(sys, "argv", ["-c", *args])
+    capsys.readouterr()
+    try:
+        exec(compile(RUNNER, "runner", "exec"), {"__name__": "__main__"})
+    finally:
+        plt.close("all")
+    _check_figures(paths, outs, capsys.readouterr().out)
+
+
+def _runner_args(paths, tmp_path):
+    outs = [tmp_path / p.stem for p in paths]
+    for out in outs:
+        out.mkdir()
+    return [str(a) for pair in zip(paths, outs, strict=True) for a in pair], outs
+
+
+def _check_figures(paths, outs, stdout):
     for path, out in zip(paths, outs, strict=True):
-        n_figures = int(proc.stdout.split(f"FIGURES {path.name}=", 1)[1].split()[0])
-        if "is not installed" in proc.stdout:  # an optional dependency is missing
+        n_figures = int(stdout.split(f"FIGURES {path.name}=", 1)[1].split()[0])
+        if "is not installed" in stdout:  # an optional dependency is missing
             continue
         assert n_figures >= 1, path.name
         assert len(list(out.glob("figure_*.png"))) == n_figures, path.name
@@ -84,8 +109,8 @@ def test_gallery_script_header(path):
     assert "# %%" in text
 
 
-def test_cheap_example_runs_headless(tmp_path):
-    _run_headless([EXAMPLES / name for name in sorted(FAST)], tmp_path)
+def test_cheap_example_runs_headless(tmp_path, monkeypatch, capsys):
+    _run_in_process([EXAMPLES / name for name in sorted(FAST)], tmp_path, monkeypatch, capsys)
 
 
 @pytest.mark.parametrize("path", _slow_examples())

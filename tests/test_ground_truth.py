@@ -34,6 +34,9 @@ def test_linear_bound_is_valid_and_tight(n, region):
     assert res.counterexample is None
 
 
+# the same fit as the default-run frozen case vdp_quadratic (every level's status
+# and bound) and the README's example (its certified level)
+@pytest.mark.slow
 def test_vdp_linearization_quadratic(vdp):
     V = QuadraticLyapunov.from_linearization(vdp)
     np.testing.assert_allclose(V.P, [[1.5, -0.5], [-0.5, 1.0]], atol=1e-12)
@@ -155,7 +158,7 @@ def test_separable_power_exact_level(factory):
     assert case.on_peak(case.peak[None])[0]
 
 
-def test_two_machine_area_agrees_with_simulation_on_a_grid():
+def test_two_machine_area_agrees_with_simulation_on_a_grid(one_torch_thread):
     from roacert.ground_truth import simulated_roa_area_2d, two_machine_roa_area
     from roacert.systems import TwoMachinePower
 

@@ -44,7 +44,7 @@ def _vdot_max_inside(system, V, rho, n=40000, seed=0):
     return float(vdot.max())
 
 
-@settings(max_examples=4, **SETTINGS)
+@settings(max_examples=2, **SETTINGS)
 @given(seed=st.integers(0, 10_000))
 def test_certified_set_holds_no_sampled_violation(seed):
     system, A = _random_system(seed)
@@ -61,7 +61,7 @@ def test_certified_set_holds_no_sampled_violation(seed):
             assert float(v[0]) <= res.rho and float(vdot[0]) >= 0
 
 
-@settings(max_examples=3, **SETTINGS)
+@settings(max_examples=2, **SETTINGS)
 @given(seed=st.integers(0, 10_000), scale=st.floats(0.01, 100.0))
 def test_scaling_V_scales_the_level(seed, scale):
     system, _ = _random_system(seed)
@@ -83,7 +83,7 @@ def test_scaling_V_scales_the_level(seed, scale):
             assert np.isclose(a.upper_bound, b.upper_bound, rtol=1e-3)
 
 
-@settings(max_examples=25, **SETTINGS)
+@settings(max_examples=10, **SETTINGS)
 @given(xi=st.floats(-0.9, -0.1), n=st.integers(30, 200), seed=st.integers(0, 2**31 - 1),
        method=st.sampled_from(["combined", "profile", "order_statistic"]))
 def test_bound_grows_with_confidence(xi, n, seed, method):

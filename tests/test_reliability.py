@@ -242,7 +242,9 @@ def test_levels_past_a_non_finite_f_or_an_unbounded_set_fail_and_the_fit_goes_on
     def bounded_V(x):
         return 3 * (1 - torch.exp(-(x ** 2).sum(1)))
 
-    cert = _cert(random_state=0).fit(ODESystem(lambda x: -x, dim=2), bounded_V)
+    cert = ROACertifier(sampler=LangevinSampler(n_chains=256, n_steps=60, n_polish_steps=60),
+                        search=BisectionSearch(rtol=0.05), random_state=0).fit(
+        ODESystem(lambda x: -x, dim=2), bounded_V)
     assert 2.0 < cert.certified_rho_ < 3.0
     assert cert.history_.reason.str.startswith("UnboundedLevelSetError").any()
 

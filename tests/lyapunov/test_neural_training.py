@@ -34,7 +34,7 @@ def test_fit_gives_a_positive_definite_candidate_with_history():
     assert np.all(np.linalg.eigvalsh(V.hessian_at_origin()) > 0)
 
 
-def test_fit_is_reproducible_under_a_fixed_random_state():
+def test_fit_is_reproducible_under_a_fixed_random_state(one_torch_thread):
     a, b = _tiny(3).fit(VanDerPol(1.0), DOMAIN), _tiny(3).fit(VanDerPol(1.0), DOMAIN)
     for pa, pb in zip(a.parameters(), b.parameters(), strict=True):
         assert torch.equal(pa, pb)

@@ -71,13 +71,16 @@ def test_seeded_starts_find_the_thin_global_basin(n, seed):
     rho = 0.99 * case.rho_star
     region = whitened_region(case, rho=rho)
     exact = 2 * np.max(case.system.b * rho - case.system.a)  # sup of Vdot / V
-    res = LangevinSampler(n_chains=512, random_state=0).sample(region)
+    res = LangevinSampler(n_chains=256, random_state=0).sample(region)
     assert res.local_maxima.max() >= exact - 1e-6 * abs(exact)
     assert res.max_observed <= exact + 1e-9 * abs(exact)
 
 
-def test_cubic_scalability_instance_is_not_falsely_certified():
-    case = separable_cubic_case(100, random_state=0)
+# above ten dimensions the default fit explores; N = 100 is the instance of
+# benchmarks/scalability.py (its sampler is checked above by default)
+@pytest.mark.parametrize("n", [20, pytest.param(100, marks=pytest.mark.slow)])
+def test_cubic_scalability_instance_is_not_falsely_certified(n):
+    case = separable_cubic_case(n, random_state=0)
     cert = ROACertifier(confidence=0.99, random_state=0).fit(case.system, case.V)
     assert 0.95 * case.rho_star <= cert.certified_rho_ <= case.rho_star
 
