@@ -7,7 +7,7 @@ from roacert import BisectionSearch, LangevinSampler, ROACertifier
 from roacert._region import Region, preconditioner
 
 # a certifier fit that certifies the easy problems of the tests
-FAST_SAMPLER = dict(n_chains=256, n_steps=150, n_polish_steps=100)
+FAST_SAMPLER = dict(n_chains=256, n_steps=100, n_polish_steps=100)
 # the smaller fit behind the figures
 FAST_FIGURE_SAMPLER = dict(n_chains=96, n_steps=60, n_polish_steps=100)
 # short chains for comparing two code paths of the sampler

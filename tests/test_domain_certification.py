@@ -199,7 +199,8 @@ def test_callable_intersect_domain_against_the_exact_level():
     from roacert.systems import LinearSystem
 
     system, V = LinearSystem(_ROT), QuadraticLyapunov(np.eye(2))
-    cert = _fast(domain=_ellipse, domain_mode="intersect")
+    cert = _fast(domain=_ellipse, domain_mode="intersect").set_params(
+        sampler__n_steps=150)  # with 100 steps the bound at rho = 0.3 stays above 0
     # below the exact level: certified, with the supremum (the outward share at
     # the disc's crossing of the ellipse, -0.1054 at rho = 0.3) between the
     # chains' best value and the bound

@@ -22,7 +22,7 @@ from roacert import (
 from roacert.lyapunov import QuadraticLyapunov
 from roacert.systems import LinearSystem, ODESystem, VanDerPol
 
-FAST = dict(n_chains=256, n_steps=150, n_polish_steps=100)
+FAST = dict(n_chains=256, n_steps=100, n_polish_steps=100)
 
 
 @pytest.fixture(scope="module")

@@ -26,7 +26,7 @@ from roacert.exceptions import (
 from roacert.lyapunov import QuadraticLyapunov
 from roacert.systems import ODESystem, VanDerPol
 
-FAST = dict(n_chains=256, n_steps=150, n_polish_steps=100)
+FAST = dict(n_chains=256, n_steps=100, n_polish_steps=100)
 
 
 def _cert(**kw):
