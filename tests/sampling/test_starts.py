@@ -71,7 +71,7 @@ def test_seeded_starts_find_the_thin_global_basin(n, seed):
     rho = 0.99 * case.rho_star
     region = whitened_region(case, rho=rho)
     exact = 2 * np.max(case.system.b * rho - case.system.a)  # sup of Vdot / V
-    res = LangevinSampler(n_chains=256, random_state=0).sample(region)
+    res = LangevinSampler(n_chains=512, random_state=0).sample(region)
     assert res.local_maxima.max() >= exact - 1e-6 * abs(exact)
     assert res.max_observed <= exact + 1e-9 * abs(exact)
 
