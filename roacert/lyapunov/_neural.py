@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 from numbers import Integral, Real
 
 import numpy as np
@@ -56,11 +57,15 @@ class NeuralLyapunov(BaseEstimator, torch.nn.Module):
         :class:`torch.nn.Linear`, ``R`` standard normal over ``sqrt(dim)``.
     dtype : torch.dtype, default=torch.float64
         Precision of the weights; evaluate ``V`` on states of this dtype.
+    training_dtype : torch.dtype or None, default=torch.float32
+        Precision of the Adam steps of :meth:`fit` (on a copy of the network; the
+        labels, the certifications and the kept weights are in ``dtype``); None
+        for ``dtype``.
     n_rounds : int, default=3
         Training rounds of :meth:`fit`, each followed by a certification.
-    n_iter : int, default=1000
+    n_iter : int, default=1500
         Adam iterations per round.
-    lr : float, default=3e-3
+    lr : float, default=1e-2
         Adam learning rate.
     level_quantile : float, default=0.98
         ``V`` is trained towards ``J / j0``, with ``J`` the simulated cost to go
@@ -73,6 +78,10 @@ class NeuralLyapunov(BaseEstimator, torch.nn.Module):
         Weights of the fit, outside, Zubov and decrease terms.
     n_samples : int, default=4000
         Simulated (labelled) training states, uniform in the domain.
+    n_backward : int, default=100
+        Trajectories integrated backward in time from converging training
+        states, whose states (with their cost to go) are labelled data near the
+        boundary of the region of attraction; 0 for none.
     n_collocation : int, default=1000
         Fresh unlabelled states per iteration (Zubov and decrease terms), half of
         them drawn near the target level.
@@ -143,6 +152,7 @@ class NeuralLyapunov(BaseEstimator, torch.nn.Module):
         "norm": [StrOptions({"l2", "l1"})],
         "random_state": ["random_state"],
         "dtype": [torch.dtype],
+        "training_dtype": [torch.dtype, None],
         "n_rounds": [Interval(Integral, 1, None, closed="left")],
         "n_iter": [Interval(Integral, 0, None, closed="left")],
         "lr": [Interval(Real, 0, None, closed="neither")],
@@ -150,6 +160,7 @@ class NeuralLyapunov(BaseEstimator, torch.nn.Module):
         "margin": [Interval(Real, 0, None, closed="left")],
         "loss_weights": ["array-like"],
         "n_samples": [Interval(Integral, 1, None, closed="left")],
+        "n_backward": [Interval(Integral, 0, None, closed="left")],
         "n_collocation": [Interval(Integral, 0, None, closed="left")],
         "batch_size": [Interval(Integral, 1, None, closed="left")],
         "t_end": [Interval(Real, 0, None, closed="neither")],
@@ -161,10 +172,10 @@ class NeuralLyapunov(BaseEstimator, torch.nn.Module):
 
     def __init__(self, *, dim, hidden_sizes=(64, 64), n_outputs=8, activation="tanh",
                  eps=0.01, r_rows=None, norm="l2", random_state=None,
-                 dtype=torch.float64, n_rounds=3, n_iter=1000, lr=3e-3, level_quantile=0.98,
-                 margin=0.5, loss_weights=(1.0, 10.0, 0.1, 3.0), n_samples=4000,
-                 n_collocation=1000, batch_size=2000, t_end=30.0, dt=0.02, certifier=None,
-                 device="cpu", verbose=0):
+                 dtype=torch.float64, training_dtype=torch.float32, n_rounds=3, n_iter=1500,
+                 lr=1e-2, level_quantile=0.98, margin=0.5, loss_weights=(1.0, 10.0, 0.1, 3.0),
+                 n_samples=4000, n_backward=100, n_collocation=1000, batch_size=2000,
+                 t_end=30.0, dt=0.02, certifier=None, device="cpu", verbose=0):
         torch.nn.Module.__init__(self)
         self.dim = dim
         self.hidden_sizes = hidden_sizes
@@ -175,6 +186,7 @@ class NeuralLyapunov(BaseEstimator, torch.nn.Module):
         self.norm = norm
         self.random_state = random_state
         self.dtype = dtype
+        self.training_dtype = training_dtype
         self.n_rounds = n_rounds
         self.n_iter = n_iter
         self.lr = lr
@@ -182,6 +194,7 @@ class NeuralLyapunov(BaseEstimator, torch.nn.Module):
         self.margin = margin
         self.loss_weights = loss_weights
         self.n_samples = n_samples
+        self.n_backward = n_backward
         self.n_collocation = n_collocation
         self.batch_size = batch_size
         self.t_end = t_end
@@ -233,9 +246,12 @@ class NeuralLyapunov(BaseEstimator, torch.nn.Module):
         ``int |x(t)|^2 dt``, is finite for those that converge to the origin
         without leaving the domain, and tends to infinity at the boundary of the
         region of attraction. As many states again are drawn about those near
-        that boundary, and a frame of states just outside the domain is labelled
-        outside. Each round runs ``n_iter`` Adam steps (minibatches, a cosine
-        learning rate) on four terms: the squared error of ``log V`` to
+        that boundary; ``n_backward`` trajectories integrated backward in time
+        from converging states, which run out towards the boundary, add their
+        states with the cost to go accumulated along them; and a frame of states
+        just outside the domain is labelled outside. Each round runs ``n_iter``
+        Adam steps (minibatches, a cosine learning rate; in ``training_dtype``)
+        on four terms: the squared error of ``log V`` to
         ``log(J / j0)`` (``j0`` the ``level_quantile`` of ``J``); ``V >= 1.15`` on
         the states that do not converge or have ``J > 1.15 j0``; the relative
         residual of ``Vdot = -|x|^2 / j0`` (the equation ``J / j0`` solves); and
@@ -299,13 +315,20 @@ class NeuralLyapunov(BaseEstimator, torch.nn.Module):
                                      search=BisectionSearch(rtol=0.05), confirm=False,
                                      confidence=0.99)
         self.to(self.device)
-        history, self.best_round_ = train_rounds(
-            self, system, low=low.to(self.device), high=high.to(self.device),
-            n_samples=int(self.n_samples), n_collocation=int(self.n_collocation),
+        trained = self
+        if self.training_dtype is not None and self.training_dtype != self.dtype:
+            trained = copy.deepcopy(self).to(self.training_dtype)
+        history, self.best_round_, weights_ = train_rounds(
+            trained, system, low=low.to(self.device), high=high.to(self.device),
+            n_samples=int(self.n_samples), n_backward=int(self.n_backward),
+            n_collocation=int(self.n_collocation),
             batch_size=int(self.batch_size),
             n_rounds=int(self.n_rounds), n_iter=int(self.n_iter), lr=float(self.lr),
             level_quantile=float(self.level_quantile), margin=float(self.margin),
-            weights=weights, sim=sim, certifier=certifier, generator=gen, verbose=self.verbose)
+            weights=weights, sim=sim, certifier=certifier, generator=gen, verbose=self.verbose,
+            dtype=self.dtype)
+        self.load_state_dict(weights_)
+        self.j0_ = trained.j0_
         self.history_ = pd.DataFrame(history)
         return self
 

@@ -2,7 +2,9 @@
 
 Each round trains ``V`` on simulated labels (:mod:`roacert.lyapunov._zubov`),
 certifies it, and adds the states that refuted a level (and the states of
-``Vdot >= 0`` found inside the target level) to the training set.
+``Vdot >= 0`` found inside the target level) to the training set. The labels,
+the certification and the screening run in the candidate's precision; the Adam
+steps may run on a copy in a lower one (float32 halves their time on a CPU).
 """
 
 from __future__ import annotations
@@ -14,7 +16,13 @@ import numpy as np
 import torch
 from sklearn.base import clone
 
-from roacert.lyapunov._zubov import level_losses, lie_derivative, sample_box, simulate_cost
+from roacert.lyapunov._lie import lie_derivative
+from roacert.lyapunov._zubov import (
+    backward_samples,
+    level_losses,
+    sample_box,
+    simulate_cost,
+)
 
 __all__ = ["train_rounds"]
 
@@ -38,6 +46,9 @@ _NEAR_SHARE, _NEAR_J = 1.0, 0.5
 # the outside term asks V >= _OUT_LEVEL of the states that do not converge and of
 # those with J / j0 above it (the fit term takes the others)
 _OUT_LEVEL = 1.15
+# backward trajectories record states up to this multiple of j0 (those above
+# _OUT_LEVEL are asked V >= _OUT_LEVEL, like the states that do not converge)
+_BACKWARD_J = 1.5
 
 
 def _label(system, X, sim, box):
@@ -65,7 +76,7 @@ def _collocation(V, low, high, n, level, generator, dtype):
     uniform."""
     C = sample_box(low, high, 4 * n, generator, dtype)
     with torch.no_grad():
-        v = V(C)
+        v = V(C.to(V.R.dtype)).to(dtype)
     band = C[(v >= _BAND[0] * level) & (v <= _BAND[1] * level)][: n // 2]
     n_core = int(_NEAR_ORIGIN * n)
     shrink = 10.0 ** (-2.0 * torch.rand(n_core, 1, generator=generator, dtype=dtype))
@@ -88,11 +99,17 @@ def _near_boundary(X, conv, jn, n, width, generator):
     return seeds[pick] + _CLOUD_SPREAD * width * noise
 
 
-def train_rounds(V, system, *, low, high, n_samples, n_collocation, batch_size, n_rounds,
-                 n_iter, lr, level_quantile, margin, weights, sim, certifier, generator,
-                 verbose):
-    """Train ``V`` in place; return ``history`` (a list of dicts) and the best round."""
-    dtype = V.R.dtype
+def train_rounds(V, system, *, low, high, n_samples, n_backward, n_collocation, batch_size,
+                 n_rounds, n_iter, lr, level_quantile, margin, weights, sim, certifier,
+                 generator, verbose, dtype):
+    """Train ``V`` in place; return ``history`` (a list of dicts), the best round and
+    its weights.
+
+    ``V`` holds the weights of the Adam steps; ``dtype`` (that of ``low`` and
+    ``high``) is the precision of the labels, and of the copies of ``V`` that are
+    certified and screened.
+    """
+    train_dtype = V.R.dtype
     low, high = low.to(dtype), high.to(dtype)
     box = (low, high)
     width = high - low
@@ -104,6 +121,13 @@ def train_rounds(V, system, *, low, high, n_samples, n_collocation, batch_size, 
     N = _near_boundary(X, conv, cost / j0, int(_NEAR_SHARE * n_samples), width, generator)
     c_new, j_new = _label(system, N, sim, box)
     X, conv, cost = torch.cat([X, N]), torch.cat([conv, c_new]), torch.cat([cost, j_new])
+    if n_backward:
+        starts = conv.nonzero().squeeze(1)
+        starts = starts[torch.randperm(len(starts), generator=generator)[:n_backward]]
+        B, j_back = backward_samples(system, X[starts], cost[starts], _BACKWARD_J * j0, low,
+                                     high, t_end=sim["t_end"], dt=sim["dt"])
+        X, cost = torch.cat([X, B]), torch.cat([cost, j_back])
+        conv = torch.cat([conv, torch.ones(len(B), dtype=torch.bool, device=conv.device)])
     V.j0_ = j0
     F = _frame(low, high, max(1, int(_FRAME_SHARE * n_samples)), generator, dtype)
     X = torch.cat([X, F])
@@ -128,7 +152,9 @@ def train_rounds(V, system, *, low, high, n_samples, n_collocation, batch_size, 
             XB, costB = X[idx], cost[idx]
             XC = torch.cat([XB, C])
             with torch.no_grad():
-                v_all = V(XC)
+                fx = system(XC).to(train_dtype)
+                XC = XC.to(train_dtype)
+                v_all = V(XC).to(dtype)
             high_j = costB / j0 > _OUT_LEVEL
             j_target = torch.cat([torch.where(high_j, float("inf"), costB / j0),
                                   torch.full((len(C),), float("inf"), dtype=dtype,
@@ -136,8 +162,9 @@ def train_rounds(V, system, *, low, high, n_samples, n_collocation, batch_size, 
             out_mask = torch.cat([high_j, torch.zeros(len(C), dtype=torch.bool,
                                                       device=C.device)])
             dec_mask = (v_all <= _DECREASE_UP_TO * level) & ~out_mask
-            fit, out, zub, dec, _, _ = level_losses(V, system, XC, j_target, out_mask,
-                                                    dec_mask, j0, margin, _OUT_LEVEL)
+            fit, out, zub, dec, _, _ = level_losses(V, XC, fx, j_target.to(train_dtype),
+                                                    out_mask, dec_mask, j0, margin,
+                                                    _OUT_LEVEL)
             loss = weights[0] * fit + weights[1] * out + weights[2] * zub + weights[3] * dec
             opt.zero_grad()
             loss.backward()
@@ -147,13 +174,14 @@ def train_rounds(V, system, *, low, high, n_samples, n_collocation, batch_size, 
                 print(f"[NeuralLyapunov]   iteration {it}: loss={float(loss):.4g} (fit "
                       f"{float(fit):.3g}, outside {float(out):.3g}, zubov {float(zub):.3g}, "
                       f"decrease {float(dec):.3g})", flush=True)
+        V_eval = copy.deepcopy(V).to(dtype)
         with torch.no_grad():
-            v_lab = V(X)
+            v_lab = V_eval(X)
             level = float(v_lab[~conv].min()) if (~conv).any() else float(v_lab.max())
         t_train = time.perf_counter() - t_round
         seed = int(torch.randint(0, 2**31 - 1, (1,), generator=generator))
-        rho, bad = _certify(certifier, system, V, seed)
-        vt, vdot = lie_derivative(V, system, test)
+        rho, bad = _certify(certifier, system, V_eval, seed)
+        vt, vdot = lie_derivative(system, V_eval, test)
         in_set = vt <= rho
         share = float((in_set & test_conv).sum()) / max(int(test_conv.sum()), 1)
         wrong = int((in_set & ~test_conv).sum())
@@ -187,6 +215,5 @@ def train_rounds(V, system, *, low, high, n_samples, n_collocation, batch_size, 
                   f"counterexamples={len(bad)} screened={len(screen)} "
                   f"(train {t_train:.1f} s, total {row['time_s']:.1f} s)", flush=True)
         if share > best[0]:
-            best = (share, copy.deepcopy(V.state_dict()), rnd)
-    V.load_state_dict(best[1])
-    return history, best[2]
+            best = (share, V_eval.state_dict(), rnd)
+    return history, best[2], best[1]

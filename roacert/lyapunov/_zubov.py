@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-__all__ = ["simulate_cost", "default_domain", "sample_box", "level_losses", "lie_derivative"]
+__all__ = ["simulate_cost", "backward_samples", "default_domain", "sample_box", "level_losses"]
 
 # a state with |x| below this share of the domain's size at the end has converged
 _CONVERGED_SHARE = 1e-3
@@ -20,6 +20,8 @@ _CONVERGED_SHARE = 1e-3
 _ESCAPED_FACTOR = 20.0
 # floor of the logarithms of the fit term (V and J / j0 near the origin)
 _LOG_FLOOR = 1e-3
+# backward trajectories record their state every _BACKWARD_EVERY steps
+_BACKWARD_EVERY = 5
 
 
 def simulate_cost(system, X, t_end=20.0, dt=0.02, scale=1.0, box=None):
@@ -73,6 +75,52 @@ def simulate_cost(system, X, t_end=20.0, dt=0.02, scale=1.0, box=None):
     return converged, cost
 
 
+def backward_samples(system, X, cost, j_max, low, high, t_end=30.0, dt=0.02):
+    """States along trajectories integrated backward in time, with their cost to go.
+
+    Backward in time a trajectory of the region of attraction runs out towards
+    the region's boundary, where ``J`` grows without bound: its states are
+    labelled data where states uniform in the domain are scarce. The
+    trajectories start from the labelled states ``X`` (converging, with cost to
+    go ``cost``) and run backward with RK4 (step ``dt``, at most ``t_end``); each
+    records its state every 5 steps until it leaves the box ``[low, high]``, its
+    cost ``J = cost + int |x|^2 dt`` passes ``j_max``, or it stops being finite.
+    Starting from states spread over the region (not from a small ball about the
+    origin, whose backward trajectories leave along the fastest direction of a
+    node) the trajectories reach every part of the boundary.
+
+    Returns
+    -------
+    X : torch.Tensor of shape (m, dim)
+    cost : torch.Tensor of shape (m,)
+        ``J`` at each state (up to the integration error of both simulations).
+    """
+    x, cost = X.detach().clone(), cost.detach().clone()
+    alive = torch.isfinite(cost) & (cost <= j_max)
+    states, costs = [], []
+    with torch.no_grad():
+        for k in range(int(np.ceil(t_end / dt))):
+            if not alive.any():
+                break
+            xa = x[alive]
+            k1 = -system(xa)
+            k2 = -system(xa + 0.5 * dt * k1)
+            k3 = -system(xa + 0.5 * dt * k2)
+            k4 = -system(xa + dt * k3)
+            xn = xa + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+            idx = alive.nonzero().squeeze(1)
+            cost[idx] += 0.5 * dt * ((xa * xa).sum(1) + (xn * xn).sum(1))
+            x[idx] = xn
+            alive[idx] = (torch.isfinite(xn).all(1) & ((xn >= low) & (xn <= high)).all(1)
+                          & (cost[idx] <= j_max))
+            if k % _BACKWARD_EVERY == _BACKWARD_EVERY - 1:
+                states.append(x[alive])
+                costs.append(cost[alive])
+    if not states:
+        return X[:0], cost[:0]
+    return torch.cat(states), torch.cat(costs)
+
+
 def sample_box(low, high, n, generator, dtype=torch.float64):
     """``n`` states uniform in the box ``[low, high]`` (tensors of shape (dim,))."""
     u = torch.rand(n, len(low), generator=generator, dtype=dtype).to(low.device)
@@ -110,8 +158,10 @@ def default_domain(system, generator, n=4000, start=1.0, max_doublings=6, margin
     return centre - width, centre + width
 
 
-def level_losses(V, system, X, j_target, out_mask, dec_mask, j0, margin, v_out):
+def level_losses(V, X, fx, j_target, out_mask, dec_mask, j0, margin, v_out):
     """The four training terms on states ``X``, for the normalised cost ``J / j0``.
+
+    ``fx`` is ``f(X)``, in the precision of ``V``'s weights like ``X``.
 
     ``fit``: mean squared error of ``log(V + c)`` to ``log(J / j0 + c)`` on the
     states with a finite ``j_target`` (``c = 1e-3``: relative error, so that the
@@ -125,7 +175,8 @@ def level_losses(V, system, X, j_target, out_mask, dec_mask, j0, margin, v_out):
     """
     Xg = X.detach().requires_grad_(True)
     v = V(Xg)
-    vdot = _lie(v, Xg, system)
+    (g,) = torch.autograd.grad(v.sum(), Xg, create_graph=True)
+    vdot = (g * fx).sum(1)
     r2 = (X * X).sum(1) + 1e-12
     zero = torch.zeros((), dtype=X.dtype, device=X.device)
     finite = torch.isfinite(j_target)
@@ -140,16 +191,3 @@ def level_losses(V, system, X, j_target, out_mask, dec_mask, j0, margin, v_out):
     else:
         zub = dec = zero
     return fit, out, zub, dec, v.detach(), vdot.detach()
-
-
-def lie_derivative(V, system, X):
-    """``V(X)`` and ``Vdot(X)`` (detached tensors), by autograd."""
-    Xg = X.detach().requires_grad_(True)
-    v = V(Xg)
-    (g,) = torch.autograd.grad(v.sum(), Xg)
-    return v.detach(), (g * system(X.detach())).sum(1).detach()
-
-
-def _lie(v, X, system):
-    (g,) = torch.autograd.grad(v.sum(), X, create_graph=True)
-    return (g * system(X.detach())).sum(1)

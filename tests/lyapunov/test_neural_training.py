@@ -61,6 +61,43 @@ def test_simulated_labels_count_a_state_that_leaves_the_box_as_outside():
     assert conv.tolist() == [False, True, False]
 
 
+def test_backward_labels_match_a_forward_simulation_of_their_states():
+    # backward from states inside the limit cycle: every recorded state is in the
+    # region, in the box and below the cost cap, and its cost to go matches a
+    # forward simulation with a four times finer step (both RK4: the two differ by
+    # the integration error, measured below 1e-3 relative; 1e-2 leaves room for
+    # states near the cycle, where the forward time to converge is longest)
+    from roacert.lyapunov._zubov import backward_samples, simulate_cost
+
+    system = VanDerPol(1.0)
+    low, high = (torch.as_tensor(d, dtype=torch.float64) for d in DOMAIN)
+    gen = torch.Generator().manual_seed(0)
+    X0 = 0.5 * (torch.rand(40, 2, generator=gen, dtype=torch.float64) - 0.5)
+    conv0, cost0 = simulate_cost(system, X0, t_end=30.0, dt=0.02, scale=3.0)
+    assert conv0.all()
+    B, J = backward_samples(system, X0, cost0, 10.0, low, high, t_end=30.0, dt=0.02)
+    assert len(B) > 200
+    assert bool((J <= 10.0).all()) and bool(((B >= low) & (B <= high)).all())
+    assert system.in_roa(B.numpy()).all()
+    pick = torch.randperm(len(B), generator=gen)[:300]
+    conv, J_fwd = simulate_cost(system, B[pick], t_end=60.0, dt=0.005, scale=3.0)
+    assert conv.all()
+    np.testing.assert_allclose(J[pick].numpy(), J_fwd.numpy(), rtol=1e-2)
+    assert bool((J[pick] > cost0.max()).any())  # the backward runs add cost
+
+
+def test_training_in_float32_keeps_float64_weights():
+    V = _tiny()
+    assert V.training_dtype == torch.float32
+    V.fit(VanDerPol(1.0), DOMAIN)
+    assert all(p.dtype == torch.float64 for p in V.parameters())
+    W = _tiny().set_params(training_dtype=None).fit(VanDerPol(1.0), DOMAIN)
+    assert all(p.dtype == torch.float64 for p in W.parameters())
+    # the same start in another arithmetic ends at other weights
+    assert not all(torch.equal(a, b) for a, b in zip(V.parameters(), W.parameters(),
+                                                     strict=True))
+
+
 @pytest.mark.slow
 def test_trained_candidate_certifies_most_of_the_true_roa():
     system = VanDerPol(1.0)
