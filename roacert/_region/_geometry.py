@@ -37,6 +37,9 @@ _MARCH_ELEMENTS = 1 << 24
 # the origin, which the chains approach from outside (documented in Notes of
 # ROACertifier).
 _FLOOR = 1e-6
+# a retracted point whose V is still above rho by this share (relative) is moved to
+# the first crossing along its ray
+_RETRACT_RTOL = 1e-9
 
 # Sublevel points with V >= rho * (1 - ON_BOUNDARY) are on the boundary: only there
 # does the tangent-cone projection remove an outward component.
@@ -474,6 +477,7 @@ class Region:
         va = v[active]
         s = self.radial_guess(ta / va.clamp(min=torch.finfo(self.dtype).tiny))
         todo = torch.arange(ya.shape[0], device=ya.device)
+        converged = False
         for _ in range(n_newton):
             # one pass gives V and its gradient; converged rows leave the batch
             yt, tt, st = ya[todo], ta[todo], s[todo]
@@ -483,6 +487,7 @@ class Region:
             # reachable there and every step would run all n_newton iterations)
             left = torch.abs(phi) / tt >= max(1e-13, 4 * torch.finfo(self.dtype).eps)
             if not torch.any(left):
+                converged = True
                 break
             yt, tt, st, phi, g = yt[left], tt[left], st[left], phi[left], g[left]
             todo = todo[left]
@@ -492,8 +497,24 @@ class Region:
                                torch.zeros_like(phi))
             # keep the scale positive and move at most a factor 2 per iteration
             s[todo] = torch.clamp(st - step, min=0.5 * st, max=2.0 * st)
+        ya = ya * s[:, None]
+        if not converged:
+            # where V does not increase along the ray at Newton's point (a
+            # candidate whose sublevel set is not star-shaped) Newton stands still
+            # and can leave a point outside the set: such points go to the first
+            # crossing along their ray
+            yb = ya[todo]
+            with torch.no_grad():
+                vb = self.V(self.to_x(yb))
+            if self.kind == "boundary":
+                stuck = torch.abs(vb - self.rho) > _RETRACT_RTOL * self.rho
+            else:
+                stuck = vb > self.rho * (1.0 + _RETRACT_RTOL)
+            if torch.any(stuck):
+                u = yb[stuck] / torch.linalg.vector_norm(yb[stuck], dim=1, keepdim=True)
+                ya[todo[stuck]] = u * self._level_crossing(u, 48, 40)[:, None]
         y = y.clone()
-        y[active] = ya * s[:, None]
+        y[active] = ya
         return y
 
     def project(self, d, v, normal):

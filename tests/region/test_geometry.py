@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 import torch
 from fast_settings import whitened_region
+from scipy.optimize import brentq
 
 from roacert import LangevinSampler
 from roacert._region import Region, preconditioner
@@ -123,3 +124,30 @@ def test_to_y_inverts_to_x():
     region = whitened_region(case)
     x = torch.randn(5, 6, dtype=torch.float64, generator=torch.Generator().manual_seed(0))
     torch.testing.assert_close(region.to_x(region.to_y(x)), x, rtol=1e-12, atol=1e-12)
+
+
+def test_retraction_of_a_point_where_V_falls_along_its_ray_reaches_the_first_crossing():
+    # V = |x|^2 / 2 + 3 exp(-((|x| - 1) / 0.3)^2) crosses the level 1 at r1 < 0.7 and
+    # falls beyond its bump: from r = 1.5 (V = 1.31) the homogeneous guess lands at
+    # r = 1.31 (V = 1.89), where dV/dr < 0 and Newton cannot move; the point must go
+    # to the first crossing
+    def bumped(r):
+        return 0.5 * r * r + 3.0 * np.exp(-(((r - 1.0) / 0.3) ** 2))
+
+    class Bumped:
+        dim = 2
+
+        def __call__(self, x):
+            r = torch.linalg.vector_norm(x, dim=-1)
+            return 0.5 * r * r + 3.0 * torch.exp(-(((r - 1.0) / 0.3) ** 2))
+
+    V = Bumped()
+    reg = Region(LinearSystem(-np.eye(2)), V, 1.0, kind="sublevel",
+                 transform=torch.eye(2, dtype=torch.float64), structure="none")
+    angles = torch.linspace(0.0, 2.0 * np.pi, 9, dtype=torch.float64)[:-1]
+    y = 1.5 * torch.stack([torch.cos(angles), torch.sin(angles)], 1)
+    yr = reg.retract(y)
+    assert torch.all(V(reg.to_x(yr)) <= 1.0 + 1e-12)
+    r_first = brentq(lambda r: bumped(r) - 1.0, 0.3, 0.7)
+    np.testing.assert_allclose(torch.linalg.vector_norm(yr, dim=1).numpy(), r_first,
+                               rtol=1e-10)
