@@ -93,7 +93,7 @@ class NeuralLyapunov(BaseEstimator, torch.nn.Module):
         Certifier of each round (cloned, seeded from ``random_state``); None uses
         ``ROACertifier(sampler=LangevinSampler(n_chains=128, n_steps=150,
         n_polish_steps=300),
-        search=BisectionSearch(rtol=0.05), confirm=False, confidence=0.99)``.
+        search=BisectionSearch(rtol=0.01), confirm=False, confidence=0.99)``.
     device : str or torch.device, default="cpu"
         Where :meth:`fit` trains (the network is moved there).
     verbose : int, default=0
@@ -312,7 +312,7 @@ class NeuralLyapunov(BaseEstimator, torch.nn.Module):
         if certifier is None:
             certifier = ROACertifier(sampler=LangevinSampler(n_chains=128, n_steps=150,
                                                              n_polish_steps=300),
-                                     search=BisectionSearch(rtol=0.05), confirm=False,
+                                     search=BisectionSearch(rtol=0.01), confirm=False,
                                      confidence=0.99)
         self.to(self.device)
         trained = self
