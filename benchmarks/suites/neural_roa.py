@@ -243,14 +243,19 @@ def evaluate(name, args):
     # rim states outside the box: the certified set extends beyond the domain (the
     # area and share count its part inside the box only)
     beyond = int((~((rim.numpy() >= low) & (rim.numpy() <= high)).all(1)).sum())
+    polar = np.nan
     if isinstance(system, VanDerPol):  # inside the limit cycle
         wrong = int((in_set & ~system.in_roa(grid.numpy())).sum())
+        # the certified set's area from the first crossings on 4096 rays (polar
+        # formula, second order in the angle step): a check of the grid count
+        r = rim_states(V, rho, n=4096, share=1.0).norm(dim=1).numpy()
+        polar = float(0.5 * np.sum(r * r) * 2.0 * np.pi / len(r))
     else:
         conv_cells, _ = simulate_cost(system, grid[torch.as_tensor(in_set)], t_end=40.0,
                                       dt=0.05, scale=float(np.max(high - low)) / 2)
         wrong = int((~conv_cells).sum())
     return dict(case=name, true_area=true_area, true_err=true_err, rho=rho, area=area,
-                share=area / true_area, t_syn=t_syn, t_cert=t_cert,
+                share=area / true_area, polar_share=polar / true_area, t_syn=t_syn, t_cert=t_cert,
                 rim_ok=int(conv.sum()), rim_n=len(rim), wrong=wrong, beyond=beyond,
                 best_round=V.best_round_)
 
@@ -287,8 +292,8 @@ def run(args):
         return
     print("| case | true area | certified level | certified area | share | synthesis s | "
           "certification s | rim states converging | rim states outside the box | "
-          "grid cells outside the true ROA |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
+          "grid cells outside the true ROA | share from 4096 rays |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     for name in [c for c in args.cases if c not in ND_CASES]:
         r = evaluate(name, args)
         emit(f"certified share | {name}", r["share"])
@@ -296,7 +301,8 @@ def run(args):
         emit(f"certification time | {name}", r["t_cert"], "s")
         print(f"| {name} | {r['true_area']:.5f} +- {r['true_err']:.1g} | {r['rho']:.5g} | "
               f"{r['area']:.4f} | {100 * r['share']:.2f}% | {r['t_syn']:.0f} | "
-              f"{r['t_cert']:.0f} | {r['rim_ok']}/{r['rim_n']} | {r['beyond']} | {r['wrong']} |",
+              f"{r['t_cert']:.0f} | {r['rim_ok']}/{r['rim_n']} | {r['beyond']} | {r['wrong']} | "
+              f"{100 * r['polar_share']:.3f}% |",
               flush=True)
 
 
