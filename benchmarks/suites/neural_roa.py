@@ -208,9 +208,13 @@ def rim_states(V, rho, n=200, share=0.999, r_max=50.0):
     angles = 2 * np.pi * np.arange(n) / n
     d = torch.as_tensor(np.stack([np.cos(angles), np.sin(angles)], 1))
     r = torch.linspace(0.0, r_max, 5001, dtype=torch.float64)[1:]
+    first = []
     with torch.no_grad():
-        vals = V((d[:, None, :] * r[None, :, None]).reshape(-1, 2)).reshape(n, -1)
-    first = (vals > share * rho).float().argmax(1)
+        for i in range(0, n, 64):  # 64 rays of 5000 states at a time
+            dd = d[i:i + 64]
+            vals = V((dd[:, None, :] * r[None, :, None]).reshape(-1, 2)).reshape(len(dd), -1)
+            first.append((vals > share * rho).float().argmax(1))
+    first = torch.cat(first)
     lo, hi = r[(first - 1).clamp(min=0)].clone(), r[first].clone()
     for _ in range(50):
         mid = 0.5 * (lo + hi)
