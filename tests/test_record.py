@@ -10,6 +10,7 @@ import textwrap
 import numpy as np
 import pytest
 import torch
+from fast_settings import FAST_SAMPLER
 
 from roacert import (
     BisectionSearch,
@@ -22,14 +23,12 @@ from roacert import (
 from roacert.lyapunov import QuadraticLyapunov
 from roacert.systems import LinearSystem, ODESystem, VanDerPol
 
-FAST = dict(n_chains=256, n_steps=100, n_polish_steps=100)
-
 
 @pytest.fixture(scope="module")
 def fitted():
     system = VanDerPol()
     V = QuadraticLyapunov.from_linearization(system)
-    cert = ROACertifier(sampler=LangevinSampler(**FAST), search=BisectionSearch(rtol=0.05),
+    cert = ROACertifier(sampler=LangevinSampler(**FAST_SAMPLER), search=BisectionSearch(rtol=0.05),
                         confidence=0.999, random_state=7).fit(system, V)
     return system, V, cert
 
@@ -124,11 +123,11 @@ def test_record_is_complete_json(fitted, tmp_path):
     c = rec["certificate"]
     assert c["status"] == "certified" and c["upper_bound"] < 0
     assert c["tail"]["bound_method"] in ("profile", "order_statistic")
-    assert c["evidence"]["n_chains"] == FAST["n_chains"]
+    assert c["evidence"]["n_chains"] == FAST_SAMPLER["n_chains"]
     env = rec["environment"]
     for key in ("roacert", "torch", "numpy", "scipy", "sklearn", "device"):
         assert key in env
-    assert rec["params"]["params"]["sampler"]["params"]["n_chains"] == FAST["n_chains"]
+    assert rec["params"]["params"]["sampler"]["params"]["n_chains"] == FAST_SAMPLER["n_chains"]
     assert rec["system"]["fingerprint"] == fingerprint(system)
     assert rec["candidate"]["fingerprint"] == fingerprint(V)
     rejected = [h for h in rec["history"] if h["status"] == "rejected"]
@@ -192,7 +191,7 @@ def test_fingerprint_of_a_large_polynomial_does_not_change_when_it_is_evaluated(
 def test_random_state_instance_is_flagged_unreproducible():
     system = LinearSystem([[-1.0, 0.5], [0.0, -2.0]])
     V = QuadraticLyapunov.from_linearization(system)
-    cert = ROACertifier(sampler=LangevinSampler(**FAST),
+    cert = ROACertifier(sampler=LangevinSampler(**FAST_SAMPLER),
                         search=BisectionSearch(rho_low=0.5, rho_high=1.0),
                         random_state=np.random.RandomState(0)).fit(system, V)
     rec = cert.to_dict()

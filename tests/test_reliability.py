@@ -5,6 +5,7 @@ import time
 import numpy as np
 import pytest
 import torch
+from fast_settings import FAST_SAMPLER
 
 from roacert import (
     BisectionSearch,
@@ -26,11 +27,9 @@ from roacert.exceptions import (
 from roacert.lyapunov import QuadraticLyapunov
 from roacert.systems import ODESystem, VanDerPol
 
-FAST = dict(n_chains=256, n_steps=100, n_polish_steps=100)
-
 
 def _cert(**kw):
-    return ROACertifier(sampler=LangevinSampler(**FAST), search=BisectionSearch(rtol=0.05),
+    return ROACertifier(sampler=LangevinSampler(**FAST_SAMPLER), search=BisectionSearch(rtol=0.05),
                         **kw)
 
 
@@ -255,7 +254,7 @@ def test_a_fit_where_no_level_can_be_evaluated_warns():
         return -x + torch.where((x == 0).all(1, keepdim=True), 0.0, float("nan"))
 
     with pytest.warns(RuntimeWarning, match="could not be evaluated"):
-        cert = ROACertifier(sampler=LangevinSampler(**FAST),
+        cert = ROACertifier(sampler=LangevinSampler(**FAST_SAMPLER),
                             search=BisectionSearch(rtol=0.05, max_expansions=3),
                             random_state=0).fit(ODESystem(f, dim=2), V2)
     assert cert.certified_rho_ == 0.0 and cert.certificate_ is None
@@ -291,7 +290,7 @@ def test_a_float32_torch_module_gets_an_error_that_says_what_to_do():
             return self.net(x)
 
     for dtype in ("float64", "float32"):
-        cert = ROACertifier(sampler=LangevinSampler(dtype=dtype, **FAST), random_state=0)
+        cert = ROACertifier(sampler=LangevinSampler(dtype=dtype, **FAST_SAMPLER), random_state=0)
         with pytest.raises(SystemShapeError, match=r"system failed on .*module.double\(\)"):
             cert.fit(Closed(), V2)
 

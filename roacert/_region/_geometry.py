@@ -40,6 +40,9 @@ _FLOOR = 1e-6
 # a retracted point whose V is still above rho by this share (relative) is moved to
 # the first crossing along its ray
 _RETRACT_RTOL = 1e-9
+# the first crossing of V = rho along a ray: a march of _N_MARCH points out to a
+# distance doubled at most _MAX_DOUBLINGS times, then bisection
+_N_MARCH, _MAX_DOUBLINGS = 48, 40
 
 # Sublevel points with V >= rho * (1 - ON_BOUNDARY) are on the boundary: only there
 # does the tangent-cone projection remove an outward component.
@@ -363,7 +366,7 @@ class Region:
             return (y,) + self.evaluate(y, need_grad)
         return self._evaluation.retract_evaluate(self, y, need_grad)
 
-    def radial_crossing(self, u, n_march=48, max_doublings=40):
+    def radial_crossing(self, u, n_march=_N_MARCH, max_doublings=_MAX_DOUBLINGS):
         """Distance ``s`` along unit whitened directions ``u`` to the first ``V = rho``.
 
         Marches along each ray on a grid, finds the first sign change of
@@ -380,7 +383,7 @@ class Region:
             self.n_non_star_rays += n_reentrant
         return s
 
-    def _level_crossing(self, u, n_march, max_doublings):
+    def _level_crossing(self, u, n_march=_N_MARCH, max_doublings=_MAX_DOUBLINGS):
         rho = self.rho
         n = u.shape[0]
         with torch.no_grad():
@@ -512,7 +515,7 @@ class Region:
                 stuck = vb > self.rho * (1.0 + _RETRACT_RTOL)
             if torch.any(stuck):
                 u = yb[stuck] / torch.linalg.vector_norm(yb[stuck], dim=1, keepdim=True)
-                ya[todo[stuck]] = u * self._level_crossing(u, 48, 40)[:, None]
+                ya[todo[stuck]] = u * self._level_crossing(u)[:, None]
         y = y.clone()
         y[active] = ya
         return y

@@ -12,6 +12,8 @@ from __future__ import annotations
 import numpy as np
 import torch
 
+from roacert.systems._discrete import explicit_step
+
 __all__ = ["simulate_cost", "backward_samples", "default_domain", "sample_box", "level_losses"]
 
 # a state with |x| below this share of the domain's size at the end has converged
@@ -56,11 +58,7 @@ def simulate_cost(system, X, t_end=20.0, dt=0.02, scale=1.0, box=None):
             xa = x[alive]
             if not len(xa):
                 break
-            k1 = system(xa)
-            k2 = system(xa + 0.5 * dt * k1)
-            k3 = system(xa + 0.5 * dt * k2)
-            k4 = system(xa + dt * k3)
-            xn = xa + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+            xn = explicit_step(system, xa, dt, "rk4")
             cost[alive] += 0.5 * dt * ((xa * xa).sum(1) + (xn * xn).sum(1))
             x[alive] = xn
             out = ~torch.isfinite(xn).all(1) | (xn.norm(dim=1) > big)
@@ -103,11 +101,7 @@ def backward_samples(system, X, cost, j_max, low, high, t_end=30.0, dt=0.02):
             if not alive.any():
                 break
             xa = x[alive]
-            k1 = -system(xa)
-            k2 = -system(xa + 0.5 * dt * k1)
-            k3 = -system(xa + 0.5 * dt * k2)
-            k4 = -system(xa + dt * k3)
-            xn = xa + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+            xn = explicit_step(system, xa, -dt, "rk4")
             idx = alive.nonzero().squeeze(1)
             cost[idx] += 0.5 * dt * ((xa * xa).sum(1) + (xn * xn).sum(1))
             x[idx] = xn
